@@ -1,0 +1,39 @@
+# filvtk: two commands on a fresh machine.
+#   make demo   set up .venv and run the main job (clover rod + movie) into out/
+#   make test   set up .venv (+ Debian packages for the integration tests) and run the tests
+PYTHON ?= python3
+VENV   ?= .venv
+PY      = $(VENV)/bin/python
+PIP     = $(PY) -m pip -q --disable-pip-version-check
+
+.PHONY: demo test venv deps-demo deps-test system-deps lint bench clean
+
+$(PY):
+	$(PYTHON) -m venv $(VENV)
+	$(PIP) install -U pip
+
+$(VENV)/.demo-installed: pyproject.toml | $(PY)
+	$(PIP) install -e ".[fft]"
+	touch $@
+
+$(VENV)/.test-installed: pyproject.toml | $(PY)
+	$(PIP) install -e ".[all]"
+	touch $@ $(VENV)/.demo-installed
+
+deps-demo: $(VENV)/.demo-installed
+deps-test: $(VENV)/.test-installed
+
+system-deps:
+	bash scripts/system-deps.sh
+
+demo: deps-demo
+	$(VENV)/bin/filvtk run examples/thesis_curve.toml --out out/thesis_curve
+
+test: deps-test system-deps
+	$(PY) -m pytest
+
+lint: deps-test
+	$(VENV)/bin/ruff check filvtk plugins tests benchmarks
+
+clean:
+	rm -rf out .pytest_cache

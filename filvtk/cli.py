@@ -1,0 +1,123 @@
+"""The ``filvtk`` command line (INTERFACE section 2).
+
+Exit codes: 0 success, 2 bad input (one line on stderr, no traceback), 3 unstable run.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from .errors import SceneError, UnstableRun
+
+EXIT_BAD_INPUT, EXIT_UNSTABLE = 2, 3
+
+
+def _load(args):
+    from .scene import load_scene, parse_overrides
+
+    return load_scene(args.scene, overrides=parse_overrides(getattr(args, "set", None) or []))
+
+
+def cmd_run(args) -> int:
+    from .simulation import run
+
+    scene = _load(args)
+    out = Path(args.out) if args.out else Path("out") / scene.name
+    progress = False if args.quiet else (True if args.progress else None)
+    try:
+        result = run(scene, out, resume=args.resume, progress=progress)
+    except UnstableRun as err:
+        print(f"filvtk: {scene.name}: {err}; output up to the last good frame and the last "
+              f"checkpoint are in {out}", file=sys.stderr)
+        return EXIT_UNSTABLE
+    if result.message:
+        print(f"filvtk: {scene.name}: stopped at {result.message}", file=sys.stderr)
+    if not args.quiet:
+        print(f"{scene.name}: {result.frames} frames, {result.steps} steps to t = "
+              f"{result.time:.6g} in {result.wall_time:.2f} s ({result.steps_per_second:.0f} "
+              f"steps/s) -> {out}", file=sys.stderr)
+    return 0
+
+
+def cmd_validate(args) -> int:
+    scene = _load(args)
+    print(f"{args.scene}: ok ({scene.model}, {len(scene.filaments)} filament(s), "
+          f"N = {scene.points}, dt = {scene.dt:g}, t to {scene.end:g}, {scene.scheme})")
+    return 0
+
+
+def cmd_info(args) -> int:
+    target = Path(args.target)
+    if target.is_dir():
+        from .output.reader import read_run
+
+        data = read_run(target)
+        times = data.times
+        print(f"{target}: {len(times)} frames, t = {times[0]:g} .. {times[-1]:g}")
+        for name, values in data.diagnostics.items():
+            if name != "time" and len(values):
+                print(f"  {name:>16}: {values[0]:.6g} -> {values[-1]:.6g}")
+        return 0
+    from .scene import load_scene
+
+    scene = load_scene(target)
+    print(scene.to_toml(), end="")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    from . import __version__
+
+    parser = argparse.ArgumentParser(
+        prog="filvtk",
+        description="Simulate 3-D filaments (curvature flow, Kirchhoff rods, vortex filaments) "
+                    "with the stiffness-free kappa1-kappa2-omega-L method; VTK output.")
+    parser.add_argument("--version", action="version", version=f"filvtk {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+
+    p = sub.add_parser("run", help="run a scene and write its output folder",
+                       description="Run SCENE.toml; write centerline/tube .pvd series, state.h5, "
+                                   "diagnostics and checkpoints to --out (default out/NAME).")
+    p.add_argument("scene", metavar="SCENE.toml")
+    p.add_argument("--out", metavar="DIR", help="output folder (default: out/<scene name>)")
+    p.add_argument("--set", metavar="KEY=VALUE", action="append",
+                   help="override a scene key, VALUE in TOML syntax (e.g. time.dt=0.01); "
+                        "repeatable")
+    p.add_argument("--resume", action="store_true",
+                   help="continue from DIR/checkpoint.h5 if it exists")
+    p.add_argument("--quiet", action="store_true", help="no progress bar, no summary")
+    p.add_argument("--progress", action="store_true",
+                   help="show the progress bar even when stderr is not a terminal")
+    p.set_defaults(func=cmd_run)
+
+    p = sub.add_parser("validate", help="check a scene without running it",
+                       description="Load and validate SCENE.toml (and --set overrides).")
+    p.add_argument("scene", metavar="SCENE.toml")
+    p.add_argument("--set", metavar="KEY=VALUE", action="append", help="override a scene key")
+    p.set_defaults(func=cmd_validate)
+
+    p = sub.add_parser("info", help="summary of a scene or of a finished run",
+                       description="For a scene file: print the fully resolved scene. For an "
+                                   "output folder: times and diagnostics (first -> last).")
+    p.add_argument("target", metavar="DIR|SCENE")
+    p.set_defaults(func=cmd_info)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return args.func(args)
+    except SceneError as err:
+        print(f"filvtk: error: {err}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except KeyboardInterrupt:
+        print("filvtk: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

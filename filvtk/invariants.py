@@ -1,0 +1,194 @@
+"""Geometric invariants of filaments: length, twist, writhe, linking number, separations.
+
+MATH section 5.6: Tw = (1/2 pi) oint omega ds, Wr by the Gauss double integral,
+Lk = Tw + Wr (Calugareanu-White).  Imports only numpy and scipy.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from .curve import TWO_PI, _points, cached_grid, tangent_vectors
+
+__all__ = ["length", "total_twist", "writhe", "writhe_polygon", "link",
+           "min_nonlocal_distance", "min_distance_between"]
+
+#: entries per block of the O(N^2) pair sums (bounds the temporary memory to a few MB)
+_BLOCK_ENTRIES = 1 << 18
+
+
+def _row_blocks(n: int, width: int):
+    rows = max(1, _BLOCK_ENTRIES // max(width, 1))
+    for start in range(0, n, rows):
+        yield start, min(n, start + rows)
+
+
+def length(X, shift=None) -> float:
+    """Length of a closed (or, with ``shift``, one period of a z-periodic) curve.
+
+    X is (N, 3) at the uniform parameter alpha_j = 2 pi j / N with any speed:
+    L = 2 pi <|X_alpha|>, X_alpha spectral (spectrally accurate for smooth curves).
+    """
+    _, sa = tangent_vectors(_points(X), shift)
+    return float(TWO_PI * np.mean(sa))
+
+
+def total_twist(omega, L: float) -> float:
+    """Tw = (1/2 pi) oint omega ds on an equal-arclength grid (omega (N,) or a scalar)."""
+    return float(L * np.mean(omega) / TWO_PI)
+
+
+def writhe(X, T=None, L: float | None = None, kink_correction: bool = True) -> float:
+    """Writhe of a closed curve by the Gauss double integral (MATH 5.6).
+
+    Wr = (1/4 pi) oint oint (X_a(a) x X_a(b)) . (X(a) - X(b)) / |X(a) - X(b)|^3 da db, by the
+    trapezoid rule on the sample grid with the diagonal set to 0 (the integrand's limit).
+
+    Parameters
+    ----------
+    X : (N, 3) points of a closed curve at alpha_j = 2 pi j / N (any speed).
+    T : optional (N, 3) unit tangents on an equal-arclength grid (then X_alpha = L T / 2 pi);
+        by default X_alpha is the spectral derivative of X.
+    L : length, needed with T (computed when omitted).
+    kink_correction : the integrand behaves like C(a) |b - a| near the diagonal, with
+        C = (X_a x X_aa) . X_aaa / (12 s_a^3) (= kappa^2 tau s_a^3 / 12), which makes the
+        plain rule O(h^2).  The correction adds the leading Euler-Maclaurin term of that kink,
+        h^3 / (288 pi) sum_a (X_a x X_aa) . X_aaa / s_a^3, so the error becomes O(h^4).
+
+    Notes
+    -----
+    Cost O(N^2), vectorized in blocks of rows (BLAS products); fine for N <= a few thousand.
+    """
+    X = _points(X)
+    n = X.shape[0]
+    h = TWO_PI / n
+    if T is None:
+        D = tangent_vectors(X)[0].T
+    else:
+        L = length(X) if L is None else L
+        D = np.asarray(T, dtype=float) * (L / TWO_PI)
+    Xc = X - X.mean(axis=0)
+    XD = np.cross(Xc, D)
+    sq = np.einsum("ij,ij->i", Xc, Xc)
+    total = 0.0
+    for i0, i1 in _row_blocks(n, n):
+        numerator = XD[i0:i1] @ D.T + D[i0:i1] @ XD.T
+        d2 = sq[i0:i1, None] + sq[None, :] - 2.0 * (Xc[i0:i1] @ Xc.T)
+        rows = np.arange(i0, i1)
+        d2[rows - i0, rows] = np.inf
+        total += float(np.sum(numerator / (d2 * np.sqrt(d2))))
+    wr = total * h * h / (2.0 * TWO_PI)
+    if kink_correction:
+        g = cached_grid(n)
+        Da = g.deriv(D.T)
+        Daa = g.deriv(Da)
+        triple = np.einsum("ij,ij->j", np.cross(D.T, Da, axis=0), Daa)
+        sa = np.sqrt(np.einsum("ij,ij->i", D, D))
+        wr += h**3 / (288.0 * np.pi) * float(np.sum(triple / sa**3))
+    return wr
+
+
+def _dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    return np.einsum("...k,...k->...", a, b)
+
+
+def _triangle_solid_angle(a, b, c, na, nb, nc) -> np.ndarray:
+    """Signed solid angle of the triangle (a, b, c) seen from 0 (Van Oosterom & Strackee)."""
+    top = _dot(a, np.cross(b, c))
+    bottom = na * nb * nc + _dot(a, b) * nc + _dot(a, c) * nb + _dot(b, c) * na
+    return 2.0 * np.arctan2(top, bottom)
+
+
+def _segment_pair_writhe(P1, P2, P3, P4) -> np.ndarray:
+    """Gauss integral (times 4 pi) of the segments P1 -> P2 and P3 -> P4, exactly.
+
+    The directions P(u) - Q(v) sweep the planar quadrilateral A B C D with A = P1 - P3,
+    B = P2 - P3, C = P2 - P4, D = P1 - P4, whose oriented solid angle (two triangles) is
+    minus the Gauss integral.  The arctan2 form stays accurate for nearly coplanar segments,
+    where the arcsin form of Klenin & Langowski loses half the digits.
+    """
+    A, B, C, D = P1 - P3, P2 - P3, P2 - P4, P1 - P4
+    nA, nB, nC, nD = (np.sqrt(_dot(v, v)) for v in (A, B, C, D))
+    return -(_triangle_solid_angle(A, B, C, nA, nB, nC)
+             + _triangle_solid_angle(A, C, D, nA, nC, nD))
+
+
+def writhe_polygon(X) -> float:
+    """Exact writhe of the closed polygon through the points X (N, 3).
+
+    Wr = (1/4 pi) sum over pairs of non-adjacent edges of the Gauss integral of the two
+    straight edges, which is a signed solid angle (Levitt 1983; Klenin & Langowski,
+    Biopolymers 54 (2000), method 1a), evaluated as two Van Oosterom-Strackee triangles.
+    As a quadrature of a smooth curve it converges like O(h^2).  Cost O(N^2), in blocks.
+    """
+    X = _points(X)
+    n = X.shape[0]
+    nxt = np.roll(X, -1, axis=0)
+    total = 0.0
+    with np.errstate(invalid="ignore", divide="ignore"):
+        for i0, i1 in _row_blocks(n, 8 * n):
+            rows = np.arange(i0, i1)
+            omega = _segment_pair_writhe(X[i0:i1, None], nxt[i0:i1, None], X[None], nxt[None])
+            gap = np.abs(rows[:, None] - np.arange(n)[None, :])
+            omega[np.minimum(gap, n - gap) <= 1] = 0.0
+            total += float(np.sum(omega))
+    return total / (2.0 * TWO_PI)
+
+
+def link(omega, L: float, X, T=None) -> float:
+    """Linking number Lk = Tw + Wr of a framed closed curve (integer for a smooth frame)."""
+    return total_twist(omega, L) + writhe(X, T, L)
+
+
+def _index_gap(i: np.ndarray, j: np.ndarray, n: int, closed: bool) -> np.ndarray:
+    gap = np.abs(i - j)
+    return np.minimum(gap, n - gap) if closed else gap
+
+
+def _brute_min_distance(X: np.ndarray, exclude: int, closed: bool) -> float:
+    n = X.shape[0]
+    d = np.linalg.norm(X[:, None] - X[None], axis=-1)
+    idx = np.arange(n)
+    d[_index_gap(idx[:, None], idx[None, :], n, closed) <= exclude] = np.inf
+    return float(d.min())
+
+
+def min_nonlocal_distance(X, exclude: int, closed: bool = True) -> float:
+    """min |X_i - X_j| over pairs more than ``exclude`` points apart along the curve.
+
+    The index distance is periodic for closed curves (min(|i - j|, N - |i - j|)).  Returns
+    inf when no such pair exists.  O(N log N) with a k-d tree: pairs within a radius r are
+    queried with r doubling from the median point spacing up to the distance of the nearest
+    pair at index distance exclude + 1 (which bounds the answer); brute force for N <= 64.
+    """
+    X = _points(X)
+    n = X.shape[0]
+    exclude = int(exclude)
+    far = exclude + 1
+    if (closed and far > n // 2) or (not closed and far >= n):
+        return float("inf")
+    if n <= 64:
+        return _brute_min_distance(X, exclude, closed)
+    partner = np.roll(X, -far, axis=0) if closed else X[far:]
+    bound = float(np.min(np.linalg.norm(partner - X[:len(partner)], axis=1)))
+    tree = cKDTree(X)
+    spacing = float(np.median(np.linalg.norm(np.diff(X, axis=0), axis=1)))
+    radius = min(bound, max(spacing, 1e-300))
+    while True:
+        pairs = tree.query_pairs(radius, output_type="ndarray")
+        if len(pairs):
+            keep = _index_gap(pairs[:, 0], pairs[:, 1], n, closed) > exclude
+            if keep.any():
+                p = pairs[keep]
+                return float(np.min(np.linalg.norm(X[p[:, 0]] - X[p[:, 1]], axis=1)))
+        if radius >= bound:
+            return bound
+        radius = min(2.0 * radius, bound)
+
+
+def min_distance_between(X1, X2) -> float:
+    """Minimum distance between the points of two filaments (k-d tree, O(N log N))."""
+    X1 = np.asarray(X1, dtype=float)
+    d, _ = cKDTree(np.asarray(X2, dtype=float)).query(X1, k=1)
+    return float(np.min(d))

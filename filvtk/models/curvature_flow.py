@@ -1,0 +1,166 @@
+"""Motion by curvature X_t = kappa N in the kappa1-kappa2-omega-L frame (MATH section 3).
+
+State (one packed complex vector): the Fourier coefficients of psi = kappa1 + i kappa2, the
+frame twist (uniform-omega gauge: one number omega_bar; lambda3 = 0 gauge: omega on the grid),
+the length L, the base frame (T, U, V) at alpha = 0 and the base point X(0).
+
+Equal-arclength tangential velocity, so s_alpha = L/2pi and d/ds = (2pi/L) d/dalpha. The stiff
+term (d/ds + i omega_bar)^2 psi has the Fourier symbol -((2pi/L) k + omega_bar)^2: implicit,
+one division per mode. Everything else (at most first order) is explicit:
+
+- uniform gauge: psi_t = (d_s + i w)^2 psi + |psi|^2 psi + W (psi_s + i w psi) - i theta psi,
+  theta = -(L/2pi) d_a^{-1}[G - <G>], G = Im(conj(psi) psi_s) + w |psi|^2; the state holds the
+  frame's total twist m = w L / 2pi (in turns), m_t = (L/2pi) <G>, which keeps m exactly fixed
+  when <G> = 0 (a circle) instead of letting w and L drift apart;
+- lambda3 = 0 gauge: theta = 0 and w_t = (|psi|^2 + <|psi|^2>) w + Im(conj(psi) psi_s);
+- L_t = -L <|psi|^2>; base frame and base point by MATH section 2 with W(0) = theta(0) = 0.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .. import invariants
+from ..curve import curve_frame, uniform_twist_gauge
+from ..errors import RunEnded, UnstableRun
+from ..spectral import Grid, fft, ifft
+from .base import (
+    TWO_PI,
+    Layout,
+    check_finite,
+    equal_arclength_w,
+    filament_fields,
+    frame_rate,
+    point_rate,
+)
+
+
+class CurvatureFlow:
+    """kappa1-kappa2-omega-L motion by curvature of one closed curve.
+
+    Parameters
+    ----------
+    curve : the initial curve at equal arclength (``X`` (N, 3))
+    gauge : ``"uniform"`` (omega constant in s; default) or ``"lambda3"`` (no frame spin)
+    """
+
+    name = "curvature_flow"
+
+    def __init__(self, curve, gauge: str = "uniform"):
+        n = curve.X.shape[0]
+        self.grid = g = Grid(n)
+        self.gauge = gauge
+        cf = curve_frame(curve.X)
+        psi, omega = cf.psi, cf.omega
+        if gauge == "uniform":
+            psi, omega, _ = uniform_twist_gauge(psi, omega, cf.L)
+        self.layout = lay = Layout(psi=n, omega=1 if gauge == "uniform" else n, L=1, frame=9,
+                                   X0=3)
+        u = np.zeros(lay.size, dtype=complex)
+        u[lay["psi"]] = fft(psi)
+        u[lay["omega"]] = omega * cf.L / TWO_PI if gauge == "uniform" else omega
+        u[lay["L"]] = cf.L
+        u[lay["frame"]] = cf.frame[0].ravel()
+        u[lay["X0"]] = cf.X0
+        self.u0 = u
+        self.length0 = cf.L
+        self.kappa_max0 = float(np.max(np.abs(psi)))
+        self._iL, self._iw = lay.index("L"), lay["omega"]
+        self._psi, self._frame, self._x0 = lay["psi"], lay["frame"], lay["X0"]
+        self._d = np.stack([np.ones(n), 1j * g.k_odd])             # value and d/dalpha
+        self._inv_ik = g._inv_ik
+        self._sigma = np.zeros(lay.size, dtype=complex)
+        self._f = np.zeros(lay.size, dtype=complex)
+
+    def initial_state(self) -> np.ndarray:
+        return self.u0.copy()
+
+    # --- the split u_t = f(u) + sigma(u) u ---------------------------------------------------
+    def _omega(self, u: np.ndarray, length: float):
+        """omega_bar (uniform gauge, a float) or omega on the grid (lambda3 gauge)."""
+        w = u[self._iw].real
+        return w[0] * TWO_PI / length if self.gauge == "uniform" else w
+
+    def symbol(self, t: float, u: np.ndarray) -> np.ndarray:
+        length = u[self._iL].real
+        wbar = np.mean(self._omega(u, length))
+        sigma = self._sigma.copy()
+        sigma[self._psi] = -((TWO_PI / length) * self.grid.k + wbar) ** 2
+        return sigma
+
+    def explicit(self, t: float, u: np.ndarray) -> np.ndarray:
+        n = self.grid.n
+        length = u[self._iL].real
+        ds = TWO_PI / length
+        psi, pa = ifft(u[self._psi] * self._d)
+        ps = ds * pa
+        a2 = psi.real**2 + psi.imag**2
+        im_ps = psi.real * ps.imag - psi.imag * ps.real             # Im(conj(psi) psi_s)
+        f = self._f.copy()
+        if self.gauge == "uniform":
+            w = self._omega(u, length)
+            hat = fft(a2 + 1j * (im_ps + w * a2))                   # |psi|^2 + i G
+            m_a2, m_g = hat[0].real / n, hat[0].imag / n
+            anti = ifft(hat * self._inv_ik) * (length / TWO_PI)
+            anti -= anti[0]
+            wt, theta = anti.real, -anti.imag
+            nonlin = psi * (a2 + 1j * (w * wt - theta)) + wt * ps
+            f[self._iw] = m_g * length / TWO_PI
+            c0 = ps[0] + 1j * w * psi[0]
+        else:
+            w = self._omega(u, length)
+            wbar = w.mean()
+            hat = fft(a2 + 1j * w)
+            m_a2 = hat[0].real / n
+            anti = ifft(hat * self._inv_ik)
+            wt = (anti.real - anti[0].real) * (length / TWO_PI)
+            w_s = ds * ifft(hat * (1j * self.grid.k_odd)).imag     # d/ds of the omega part
+            nonlin = (2j * (w - wbar) * ps + psi * (1j * w_s - (w**2 - wbar**2) + a2
+                                                    + 1j * w * wt) + wt * ps)
+            f[self._iw] = (a2 + m_a2) * w + im_ps
+            c0 = ps[0] + 1j * w[0] * psi[0]
+        f[self._psi] = fft(nonlin)
+        f[self._iL] = -length * m_a2
+        frame = u[self._frame].real.reshape(3, 3)
+        f[self._frame] = frame_rate(frame, c0, 0.0).ravel()
+        f[self._x0] = point_rate(frame, psi[0], 0.0)
+        return f
+
+    # --- output and guards ---------------------------------------------------------------------
+    def unpack(self, u: np.ndarray):
+        """(L, psi on the grid, omega (scalar or grid), base frame, base point)."""
+        length = u[self._iL].real
+        omega = self._omega(u, length)
+        return (length, ifft(u[self._psi]), omega, u[self._frame].real.reshape(3, 3),
+                u[self._x0].real)
+
+    def fields(self, t: float, u: np.ndarray):
+        """Point arrays, closedness and diagnostics of the frame at time t."""
+        length, psi, omega, frame0, x0 = self.unpack(u)
+        a2 = np.abs(psi) ** 2
+        wt = equal_arclength_w(self.grid, a2, length)
+        fil = filament_fields(self.grid, length, psi, omega, frame0, x0, psi, wt)
+        tw = invariants.total_twist(np.broadcast_to(omega, psi.shape), length)
+        wr = invariants.writhe(fil["X"])
+        diag = {"length": [float(length)], "total_twist": float(tw), "writhe": float(wr),
+                "link": float(tw + wr),
+                "min_curvature": float(np.abs(self.grid.refine(psi, 16 * self.grid.n)).min()),
+                "max_curvature": float(fil["curvature"].max()),
+                "closure_error": float(fil.pop("_closure"))}
+        fil.pop("_frame")
+        return [fil], (True,), diag
+
+    def check(self, t: float, u: np.ndarray, dt: float) -> None:
+        """Stop cleanly at extinction; raise UnstableRun when the solution blew up."""
+        check_finite(t, u, self.layout)
+        length = u[self._iL].real
+        kmax = float(np.max(np.abs(ifft(u[self._psi]))))
+        if length <= 0.0:
+            raise UnstableRun(t, f"length L = {length:.3g} <= 0")
+        radius = length / TWO_PI
+        if dt / radius**2 > 0.25:
+            raise RunEnded(t, f"the curve has shrunk to a point (L = {length:.3g}); "
+                              f"extinction at t ~ {t + radius**2 / 2:.4g}")
+        if kmax > 1e3 * max(self.kappa_max0, 1.0 / radius):
+            raise UnstableRun(t, f"curvature exploded (max kappa ~ {kmax:.3g})",
+                              "reduce time.dt or increase grid.points")

@@ -1,0 +1,178 @@
+"""The output folder of a run (INTERFACE section 3): one :class:`OutputWriter` writes it all.
+
+- ``DIR/scene.toml``: the resolved scene, at start;
+- ``DIR/centerline.pvd`` + ``centerline/``, ``DIR/tube.pvd`` + ``tube/``: format "pvd"
+  (:mod:`.vtk_series`);
+- ``DIR/state.h5``: format "h5" (:mod:`.h5`);
+- ``DIR/centerline.vtkhdf``, ``DIR/tube.vtkhdf``: format "vtkhdf", built at close from the
+  ``.vtp`` series (which this format therefore writes too);
+- ``DIR/diagnostics.csv``, ``DIR/diagnostics.png``: always (:mod:`.diagnostics`).
+
+Per frame the files are written in the order centerline, tube, ``state.h5``, csv: once a row is
+in ``diagnostics.csv`` every other file holds that frame.  Every file but ``state.h5`` is
+replaced atomically; ``state.h5`` is flushed after each frame.
+"""
+
+from __future__ import annotations
+
+import importlib
+import math
+import os
+from collections.abc import Sequence
+from pathlib import Path
+
+from ..errors import SceneError
+from ..frame import Frame
+from .atomic import atomic_path, atomic_write_bytes, atomic_write_text
+
+__all__ = [
+    "FORMATS", "OutputWriter", "RunData", "read_run", "centerline_polydata", "tube_polydata",
+    "PVDWriter", "StateWriter", "DiagnosticsWriter", "atomic_path", "atomic_write_bytes",
+    "atomic_write_text",
+]
+
+#: the values allowed in ``output.formats``
+FORMATS = ("pvd", "h5", "vtkhdf")
+
+# Re-exports load their module (VTK, pyvista, h5py) on first use, so that importing
+# ``filvtk.output.atomic`` (e.g. for checkpoints) stays as light as the numerical core.
+_LAZY = {"RunData": "reader", "read_run": "reader", "centerline_polydata": "vtk_series",
+         "tube_polydata": "vtk_series", "PVDWriter": "vtk_series", "StateWriter": "h5",
+         "DiagnosticsWriter": "diagnostics"}
+
+
+def __getattr__(name: str):
+    if name in _LAZY:
+        return getattr(importlib.import_module(f".{_LAZY[name]}", __name__), name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+class OutputWriter:
+    """Write the frames of a run into an output folder.
+
+    Parameters
+    ----------
+    out_dir : the output folder (created with its parents)
+    scene_text : the resolved scene (TOML), written to ``DIR/scene.toml`` and into ``state.h5``
+    formats : any of ``"pvd"`` (centerline and tube series), ``"h5"`` (``state.h5``),
+        ``"vtkhdf"``; ``diagnostics.csv``/``.png`` are always written
+    tube_radius, tube_sides : the tube surfaces
+    version : the filvtk version stored in ``state.h5``
+    resume_time : for a resumed run, the simulated time of the checkpoint: the frames already in
+        the folder with time <= resume_time (+1e-9) are kept, the later ones dropped (``.pvd``
+        entries and their files, ``state.h5`` rows, csv rows), and new frames are appended.
+        None (a new run) drops every frame a previous run left in the folder.
+
+    Raises
+    ------
+    SceneError
+        ``key="--out"`` when the folder cannot be created or written; ``key="output.formats"``
+        for an unknown format.
+
+    Examples
+    --------
+    >>> with OutputWriter("out/clover", scene_text) as out:     # doctest: +SKIP
+    ...     for frame in sim.frames():
+    ...         out.write(frame)
+    """
+
+    def __init__(self, out_dir: str | os.PathLike, scene_text: str,
+                 formats: Sequence[str] = ("pvd", "h5"), tube_radius: float = 0.07,
+                 tube_sides: int = 16, version: str = "0.1.0",
+                 resume_time: float | None = None):
+        unknown = [f for f in formats if f not in FORMATS]
+        if unknown:
+            raise SceneError(f"unknown output format {unknown[0]!r}; allowed: "
+                             + ", ".join(repr(f) for f in FORMATS),
+                             key="output.formats", value=list(formats))
+        from .diagnostics import DiagnosticsWriter
+
+        self.dir = Path(out_dir)
+        self.formats = tuple(formats)
+        self.scene_text, self.version = scene_text, version
+        self.tube_radius, self.tube_sides = tube_radius, tube_sides
+        try:
+            self.dir.mkdir(parents=True, exist_ok=True)
+            atomic_write_text(self.dir / "scene.toml", scene_text)
+            self._setup_series(resume_time)
+            self._setup_state(resume_time)
+            self.diagnostics = DiagnosticsWriter(self.dir, resume_time)
+        except OSError as err:
+            raise SceneError(f"cannot create or write the output folder "
+                             f"({err.strerror or err})", key="--out", value=str(out_dir)) from err
+        times = [row["time"] for row in self.diagnostics.rows]
+        self.last_time = max(times, default=-math.inf)
+        self.n_frames = len(times)
+        self._closed = False
+
+    def _setup_series(self, resume_time: float | None) -> None:
+        from .h5 import VTKHDFWriter
+        from .vtk_series import VTPSeries
+
+        wanted = "pvd" in self.formats or "vtkhdf" in self.formats
+        self.centerline = self.tube = None
+        for name in ("centerline", "tube"):
+            if wanted or (self.dir / f"{name}.pvd").exists():    # truncate stale ones too
+                series = VTPSeries(self.dir, name, resume_time)
+                setattr(self, name, series if wanted else None)
+        self.vtkhdf = []
+        for name in ("centerline", "tube"):
+            path = self.dir / f"{name}.vtkhdf"
+            if "vtkhdf" in self.formats:
+                self.vtkhdf.append(VTKHDFWriter(path, getattr(self, name)))
+            elif resume_time is None:
+                path.unlink(missing_ok=True)
+
+    def _setup_state(self, resume_time: float | None) -> None:
+        from .h5 import truncate_state
+
+        self.state = None
+        path = self.dir / "state.h5"
+        self._state_append = resume_time is not None and path.exists()
+        if self._state_append:
+            truncate_state(path, resume_time)
+        elif resume_time is None:
+            path.unlink(missing_ok=True)
+
+    def write(self, frame: Frame) -> bool:
+        """Write one frame to every format; return False (and write nothing) for a frame whose
+        time is not after the last one written (a resumed run re-emitting its start frame)."""
+        from .h5 import StateWriter, state_fields
+        from .vtk_series import TIME_TOL, centerline_polydata, tube_polydata
+
+        if self._closed:
+            raise RuntimeError("OutputWriter.write after close()")
+        if frame.time <= self.last_time + TIME_TOL:
+            return False
+        if self.centerline is not None:
+            poly = centerline_polydata(frame)
+            self.centerline.write(poly, frame.time)
+            self.tube.write(tube_polydata(poly, frame, self.tube_radius, self.tube_sides),
+                            frame.time)
+        if "h5" in self.formats:
+            if self.state is None:
+                self.state = StateWriter(self.dir / "state.h5", self.scene_text, self.version,
+                                         len(frame.filaments), len(frame.filaments[0]["X"]),
+                                         state_fields(frame), append=self._state_append)
+            self.state.write(frame)
+        self.diagnostics.write(frame)
+        self.last_time = frame.time
+        self.n_frames += 1
+        return True
+
+    def close(self) -> None:
+        """Close ``state.h5``, write ``diagnostics.png`` and the VTKHDF files (idempotent)."""
+        if self._closed:
+            return
+        self._closed = True
+        if self.state is not None:
+            self.state.close()
+        self.diagnostics.close()
+        for writer in self.vtkhdf:
+            writer.close()
+
+    def __enter__(self) -> OutputWriter:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()

@@ -1,0 +1,166 @@
+"""``diagnostics.csv`` (one row per frame) and ``diagnostics.png`` (one panel per quantity).
+
+The csv header is ``time`` followed by every diagnostic of the frames, a per-filament list
+``length`` becoming ``length_0, length_1, ...``.  Values are written with ``repr`` (they read
+back bit for bit).  The file is rewritten atomically after each frame, so a reader never sees a
+half row.  A diagnostic that appears only in later frames gets a new column, empty (NaN) before.
+
+The plot is drawn with matplotlib's object API on the Agg canvas (no pyplot, nothing at import
+time), written atomically at close and at most every ``plot_interval`` seconds of wall time
+during the run.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import math
+import os
+import re
+import time as _time
+from pathlib import Path
+
+import numpy as np
+
+from ..frame import Frame
+from .atomic import atomic_write_bytes, atomic_write_text
+
+__all__ = ["DiagnosticsWriter", "read_diagnostics_csv", "flatten_diagnostics", "plot_diagnostics"]
+
+_TOL = 1e-9
+
+
+def flatten_diagnostics(frame: Frame) -> dict[str, float]:
+    """``{"time": t, name: value, name_k: value_k ...}`` for the frame's diagnostics."""
+    row = {"time": float(frame.time)}
+    for name, value in frame.diagnostics.items():
+        if np.ndim(value):
+            row.update({f"{name}_{k}": float(v) for k, v in enumerate(np.ravel(value))})
+        else:
+            row[name] = float(value)
+    return row
+
+
+def read_diagnostics_csv(path: str | os.PathLike) -> dict[str, np.ndarray]:
+    """The columns of a ``diagnostics.csv`` as float64 arrays, in header order.
+
+    Empty cells read as NaN; an empty file (or only a header) gives empty arrays.
+    """
+    with open(path, newline="") as fh:
+        rows = list(csv.reader(fh))
+    if not rows:
+        return {}
+    header, body = rows[0], [r for r in rows[1:] if r]
+    return {name: np.array([float(r[j]) if j < len(r) and r[j] else math.nan for r in body])
+            for j, name in enumerate(header)}
+
+
+def _panels(columns: list[str]) -> dict[str, list[str]]:
+    """Group ``length_0, length_1`` into one panel ``length``; every other column its own."""
+    panels: dict[str, list[str]] = {}
+    for col in columns:
+        if col == "time":
+            continue
+        match = re.fullmatch(r"(.+)_(\d+)", col)
+        panels.setdefault(match.group(1) if match else col, []).append(col)
+    return panels
+
+
+def plot_diagnostics(table: dict[str, np.ndarray], dpi: int = 90) -> bytes | None:
+    """A PNG with one small panel per quantity against time; None when there is none."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    panels = _panels(list(table))
+    if not panels or "time" not in table:
+        return None
+    ncols = min(3, len(panels))
+    nrows = -(-len(panels) // ncols)
+    fig = Figure(figsize=(3.3 * ncols, 2.5 * nrows), dpi=dpi, layout="constrained")
+    FigureCanvasAgg(fig)
+    for k, (name, cols) in enumerate(panels.items()):
+        ax = fig.add_subplot(nrows, ncols, k + 1)
+        for col in cols:
+            label = f"filament {col.rsplit('_', 1)[1]}" if col != name else None
+            ax.plot(table["time"], table[col], marker="." if len(table["time"]) < 30 else None,
+                    label=label)
+        ax.set_title(name.replace("_", " "))
+        ax.set_xlabel("time")
+        ax.set_ylabel(name)
+        ax.grid(alpha=0.3)
+        if len(cols) > 1:
+            ax.legend(fontsize="x-small")
+    buffer = io.BytesIO()
+    fig.savefig(buffer, format="png")
+    return buffer.getvalue()
+
+
+class DiagnosticsWriter:
+    """Write ``diagnostics.csv`` after every frame and ``diagnostics.png`` now and then.
+
+    Parameters
+    ----------
+    out_dir : the output folder
+    resume_time : keep the rows of an existing csv with time <= resume_time (+1e-9), drop the
+        rest, and continue after them; None starts a new (header-only) csv
+    plot_interval : least wall time, in seconds, between two plots during the run
+    """
+
+    def __init__(self, out_dir: str | os.PathLike, resume_time: float | None = None,
+                 plot_interval: float = 5.0):
+        self.csv_path = Path(out_dir) / "diagnostics.csv"
+        self.png_path = Path(out_dir) / "diagnostics.png"
+        self.plot_interval = plot_interval
+        self.columns: list[str] = ["time"]
+        self.rows: list[dict[str, float]] = []
+        self._lines: list[str] = []
+        if resume_time is not None and self.csv_path.exists():
+            table = read_diagnostics_csv(self.csv_path)
+            if table:
+                keep = table["time"] <= resume_time + _TOL
+                self.columns = list(table)
+                self.rows = [{c: float(table[c][i]) for c in table} for i in np.flatnonzero(keep)]
+                self._render_lines()
+        elif resume_time is None:
+            self.png_path.unlink(missing_ok=True)       # a fresh run: no stale plot
+        self._write_csv()
+        self._last_plot = _time.monotonic()
+
+    def _format(self, row: dict[str, float]) -> str:
+        return ",".join(repr(row[c]) if c in row else "" for c in self.columns) + "\n"
+
+    def _render_lines(self) -> None:
+        self._lines = [self._format(row) for row in self.rows]
+
+    def _write_csv(self) -> None:
+        atomic_write_text(self.csv_path, ",".join(self.columns) + "\n" + "".join(self._lines))
+
+    def write(self, frame: Frame) -> None:
+        """Append the frame's row, rewrite the csv, and replot if the interval has passed."""
+        row = flatten_diagnostics(frame)
+        self.rows.append(row)
+        new = [c for c in row if c not in self.columns]
+        if new:
+            self.columns += new
+            self._render_lines()
+        else:
+            self._lines.append(self._format(row))
+        self._write_csv()
+        if _time.monotonic() - self._last_plot >= self.plot_interval:
+            self.plot()
+
+    def table(self) -> dict[str, np.ndarray]:
+        """The rows so far as columns (NaN where a row lacks a column)."""
+        return {c: np.array([row.get(c, math.nan) for row in self.rows]) for c in self.columns}
+
+    def plot(self) -> None:
+        """Write ``diagnostics.png`` now (atomically), if there is anything to plot."""
+        self._last_plot = _time.monotonic()
+        if self.rows:
+            png = plot_diagnostics(self.table())
+            if png is not None:
+                atomic_write_bytes(self.png_path, png)
+
+    def close(self) -> None:
+        """Write the final plot."""
+        self.plot()

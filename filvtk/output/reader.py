@@ -1,0 +1,112 @@
+"""Read an output folder back: for ``filvtk info``, the renderer and the dashboard.
+
+Safe while a run is still writing the folder: every file read here is replaced atomically, and
+the frame list is cut to the frames that the csv (written last for each frame) already holds.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pyvista as pv
+
+from ..errors import SceneError
+from .diagnostics import read_diagnostics_csv
+from .vtk_series import read_pvd
+
+__all__ = ["RunData", "read_run"]
+
+
+@dataclass
+class RunData:
+    """What an output folder holds.
+
+    Attributes
+    ----------
+    path : the folder
+    scene_text : the resolved scene (``scene.toml``), "" when absent
+    times : (F,) simulated time of each frame
+    diagnostics : the ``diagnostics.csv`` columns (``time`` first) as float64 arrays
+    centerline_files, tube_files : the ``.vtp`` file of each frame (empty without format "pvd")
+    state_path : ``state.h5`` when present
+    """
+
+    path: Path
+    scene_text: str
+    times: np.ndarray
+    diagnostics: dict[str, np.ndarray]
+    centerline_files: list[Path] = field(default_factory=list)
+    tube_files: list[Path] = field(default_factory=list)
+    state_path: Path | None = None
+
+    @property
+    def n_frames(self) -> int:
+        """Number of frames."""
+        return len(self.times)
+
+    def frame_index(self, time: float) -> int:
+        """Index of the frame nearest to simulated time ``time``."""
+        if not self.n_frames:
+            raise IndexError(f"{self.path} holds no frames yet")
+        return int(np.argmin(np.abs(self.times - time)))
+
+    def load_frame(self, i: int, tube: bool = False) -> pv.PolyData:
+        """The centerline (or tube) of frame ``i`` (negative counts from the end).
+
+        Raises
+        ------
+        SceneError
+            when the folder has no ``.vtp`` series (a run without format "pvd").
+        IndexError
+            when there is no frame ``i``.
+        """
+        files = self.tube_files if tube else self.centerline_files
+        if not files:
+            kind = "tube" if tube else "centerline"
+            raise SceneError(f"no {kind} series in this output folder (was 'pvd' in "
+                             "output.formats?)", file=str(self.path))
+        if not -len(files) <= i < len(files):
+            raise IndexError(f"frame {i} out of range: {self.path} holds {len(files)} frames")
+        return pv.read(files[i])
+
+
+def _series(folder: Path, name: str) -> tuple[np.ndarray, list[Path]]:
+    pvd = folder / f"{name}.pvd"
+    if not pvd.exists():
+        return np.zeros(0), []
+    entries = read_pvd(pvd)
+    return np.array([t for t, _ in entries]), [folder / f for _, f in entries]
+
+
+def read_run(out_dir: str | os.PathLike) -> RunData:
+    """Read an output folder written by :class:`filvtk.output.OutputWriter`.
+
+    Raises
+    ------
+    SceneError
+        when ``out_dir`` is not a folder, or holds none of ``scene.toml``, ``diagnostics.csv``,
+        ``centerline.pvd``.
+    """
+    folder = Path(out_dir)
+    markers = ("scene.toml", "diagnostics.csv", "centerline.pvd")
+    if not folder.is_dir():
+        raise SceneError("no such output folder", file=str(folder))
+    if not any((folder / m).exists() for m in markers):
+        raise SceneError("not a filvtk output folder (it has no " + ", ".join(markers) + ")",
+                         file=str(folder))
+    scene = folder / "scene.toml"
+    scene_text = scene.read_text() if scene.exists() else ""
+    csv = folder / "diagnostics.csv"
+    table = read_diagnostics_csv(csv) if csv.exists() else {}
+    pvd_times, centerline = _series(folder, "centerline")
+    _, tube = _series(folder, "tube")
+    times = table.get("time", pvd_times)
+    if not table:
+        table = {"time": times}
+    n = len(times)
+    state = folder / "state.h5"
+    return RunData(folder, scene_text, np.asarray(times, dtype=float), table,
+                   centerline[:n], tube[:n], state if state.exists() else None)

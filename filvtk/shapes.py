@@ -1,0 +1,300 @@
+"""Initial curves of the scene's filaments, resampled to N points at equal arclength.
+
+Shapes are sampled densely at uniform parameter a, with the fewest M = 1024, 2048, ...,
+max(8N, 1024) points that resolve the curve and its speed to round-off (analytic shapes stop
+at 1024: the resampler's cost grows like N*M), and resampled spectrally by
+:func:`filvtk.curve.resample_equal_arclength`.  Polylines (``points``
+and ``file`` shapes) first go through a smooth periodic cubic spline on the chord-length
+parameter, since a polygon's corners would ring in a Fourier series.  Curve files are read
+with VTK (``.vtp``, ``.vtk``) or meshio (anything else with line cells); neither is imported
+until a file is read.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from .curve import periodic_part, resample_equal_arclength, tangent_vectors
+from .errors import SceneError
+
+if TYPE_CHECKING:
+    from .scene import FilamentSpec
+
+__all__ = ["InitialCurve", "initial_curve", "shape_function", "closed_polyline",
+           "read_polylines"]
+
+VTK_LINE, VTK_POLY_LINE = 3, 4
+
+
+@dataclass(frozen=True)
+class InitialCurve:
+    """An initial filament: ``X`` (n, 3) at equal arclength from X[0]; ``closed`` False for a
+    z-periodic piece, whose ``shift`` (0, 0, P) gives X(a + 2pi) = X(a) + shift (zeros for
+    closed curves); ``length`` of one period."""
+
+    X: np.ndarray
+    closed: bool
+    shift: np.ndarray
+    length: float
+
+
+# --- analytic shapes: (params, a) -> (M, 3), without their center ------------------------------
+def _circle(p: dict, a: np.ndarray) -> np.ndarray:
+    r = p["radius"]
+    return np.stack([r * np.cos(a), r * np.sin(a), np.zeros_like(a)], axis=1)
+
+
+def _ellipse(p: dict, a: np.ndarray) -> np.ndarray:
+    ax, by = p["axes"]
+    return np.stack([ax * np.cos(a), by * np.sin(a), np.zeros_like(a)], axis=1)
+
+
+def _helix(p: dict, a: np.ndarray) -> np.ndarray:
+    r, t = p["radius"], p["turns"]
+    if "pitch" in p:                                    # z-periodic, period pitch * turns
+        return np.stack([r * np.cos(t * a), r * np.sin(t * a), p["pitch"] * t * a / (2 * np.pi)],
+                        axis=1)
+    ring = p["major_radius"] + r * np.cos(t * a)        # toroidal helix, closed
+    return np.stack([ring * np.cos(a), ring * np.sin(a), r * np.sin(t * a)], axis=1)
+
+
+def _trefoil(p: dict, a: np.ndarray) -> np.ndarray:
+    return p["scale"] * np.stack([np.sin(a) + 2 * np.sin(2 * a), np.cos(a) - 2 * np.cos(2 * a),
+                                  -np.sin(3 * a)], axis=1)
+
+
+def _thesis_curve(p: dict, a: np.ndarray) -> np.ndarray:
+    return p["scale"] * np.stack([np.sin(2 * a), np.cos(a), np.sin(a) + 2 * np.cos(2 * a)],
+                                 axis=1)
+
+
+def _fourier(p: dict, a: np.ndarray) -> np.ndarray:
+    def series(c: tuple) -> np.ndarray:
+        c = np.asarray(c, dtype=float)
+        ka = np.multiply.outer(a, np.arange(1, (c.size - 1) // 2 + 1))
+        return c[0] + np.cos(ka) @ c[1::2] + np.sin(ka) @ c[2::2]
+
+    return np.stack([series(p[c]) for c in "xyz"], axis=1)
+
+
+_ANALYTIC = {"circle": _circle, "ellipse": _ellipse, "helix": _helix, "trefoil": _trefoil,
+             "thesis_curve": _thesis_curve, "fourier": _fourier}
+
+
+# --- polylines -----------------------------------------------------------------------------------
+def closed_polyline(points: np.ndarray) -> np.ndarray:
+    """The vertices of a closed polyline, without a repeated closing point.
+
+    Raises ValueError (saying what is wrong) on non-finite coordinates, consecutive repeated
+    points, or fewer than 4 distinct points.
+    """
+    P = np.asarray(points, dtype=float)
+    if P.ndim != 2 or P.shape[1] != 3 or not np.all(np.isfinite(P)):
+        raise ValueError("must be a list of finite [x, y, z] points")
+    if len(P) < 4:
+        raise ValueError(f"a closed curve needs at least 4 distinct points, got {len(P)}")
+    tol = 1e-12 * max(float(np.ptp(P, axis=0).max(initial=0.0)), 1e-300)
+    if np.linalg.norm(P[-1] - P[0]) <= tol:
+        P = P[:-1]
+    gaps = np.linalg.norm(P - np.roll(P, 1, axis=0), axis=1)
+    if np.any(gaps <= tol):
+        j = int(np.argmax(gaps <= tol))
+        raise ValueError(f"consecutive repeated points: point {(j - 1) % len(P)} equals "
+                         f"point {j}")
+    distinct = len(np.unique(P, axis=0))
+    if distinct < 4:
+        raise ValueError(f"a closed curve needs at least 4 distinct points, got {distinct}")
+    return P
+
+
+def _spline(P: np.ndarray) -> Callable[[np.ndarray], np.ndarray]:
+    """Periodic cubic spline through the closed polyline P, on its chord-length parameter
+    scaled to [0, 2pi), starting at P[0]."""
+    from scipy.interpolate import CubicSpline
+
+    loop = np.vstack([P, P[:1]])
+    t = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(loop, axis=0), axis=1))])
+    return CubicSpline(t * (2 * np.pi / t[-1]), loop, axis=0, bc_type="periodic")
+
+
+def _chains(cells: list[np.ndarray]) -> list[np.ndarray]:
+    """Join line cells that continue each other (end id = next start id) into polylines."""
+    chains: list[list[int]] = []
+    for cell in cells:
+        ids = [int(i) for i in cell]
+        last = chains[-1] if chains else None
+        if last is not None and last[-1] == ids[0] and last[0] != last[-1]:
+            last.extend(ids[1:])
+        elif len(ids) > 1:
+            chains.append(ids)
+    return [np.asarray(c) for c in chains]
+
+
+def _split(offsets: np.ndarray, conn: np.ndarray, keep: np.ndarray | None = None) -> list:
+    cells = np.split(conn, offsets[1:-1])
+    return cells if keep is None else [c for c, k in zip(cells, keep, strict=True) if k]
+
+
+def _looks_like_vtk(path: Path) -> bool:
+    with open(path, "rb") as handle:
+        head = handle.read(256)
+    if path.suffix.lower() == ".vtk":
+        return head.startswith(b"# vtk DataFile")
+    return head.lstrip().startswith(b"<?xml") or b"<VTKFile" in head
+
+
+def _read_vtk(path: Path) -> tuple[np.ndarray, list[np.ndarray]]:
+    from vtkmodules.util.numpy_support import vtk_to_numpy
+    from vtkmodules.vtkCommonCore import vtkObject
+    from vtkmodules.vtkCommonDataModel import vtkPolyData, vtkUnstructuredGrid
+    from vtkmodules.vtkIOLegacy import vtkGenericDataObjectReader
+    from vtkmodules.vtkIOXML import vtkXMLPolyDataReader
+
+    if not _looks_like_vtk(path):
+        raise ValueError(f"not a VTK {'legacy' if path.suffix.lower() == '.vtk' else 'XML'} file")
+    reader = vtkXMLPolyDataReader() if path.suffix.lower() == ".vtp" else \
+        vtkGenericDataObjectReader()
+    reader.SetFileName(str(path))
+    shown = vtkObject.GetGlobalWarningDisplay()
+    vtkObject.GlobalWarningDisplayOff()       # a damaged file: our message, not VTK's log
+    try:
+        reader.Update()
+    finally:
+        vtkObject.SetGlobalWarningDisplay(shown)
+    data = reader.GetOutputDataObject(0)
+    if data is None or not hasattr(data, "GetNumberOfPoints") or not data.GetNumberOfPoints():
+        raise ValueError("VTK read no points from it (damaged file?)")
+    points = vtk_to_numpy(data.GetPoints().GetData()).astype(float)
+    if isinstance(data, vtkPolyData):
+        lines = data.GetLines()
+        cells = _split(vtk_to_numpy(lines.GetOffsetsArray()),
+                       vtk_to_numpy(lines.GetConnectivityArray()))
+    elif isinstance(data, vtkUnstructuredGrid):
+        try:
+            types = vtk_to_numpy(data.GetCellTypes())
+        except TypeError:                                     # VTK < 9.6
+            types = vtk_to_numpy(data.GetCellTypesArray())
+        cells = _split(vtk_to_numpy(data.GetCells().GetOffsetsArray()),
+                       vtk_to_numpy(data.GetCells().GetConnectivityArray()),
+                       np.isin(types, (VTK_LINE, VTK_POLY_LINE)))
+    else:
+        raise ValueError(f"a {data.GetClassName()} holds no polylines")
+    return points, cells
+
+
+def _read_meshio(path: Path) -> tuple[np.ndarray, list[np.ndarray]]:
+    import meshio
+
+    try:
+        mesh = meshio.read(path)
+    except Exception as err:  # meshio raises many kinds: report them all as unreadable
+        raise ValueError(f"not readable by meshio ({err})") from None
+    points = np.zeros((len(mesh.points), 3))
+    points[:, :mesh.points.shape[1]] = mesh.points
+    cells = [row for block in mesh.cells if block.type == "line" for row in block.data]
+    if len(points) == 0:
+        raise ValueError("the file has no points")
+    return points, cells
+
+
+def read_polylines(path: str | Path) -> list[np.ndarray]:
+    """The polylines of a curve file as (k, 3) vertex arrays (ValueError if there are none)."""
+    path = Path(path)
+    if not path.is_file():
+        raise ValueError("no such file")
+    with open(path, "rb") as handle:          # OSError (permissions, ...) before any reader
+        if not handle.read(1):
+            raise ValueError("the file is empty")
+    reader = _read_vtk if path.suffix.lower() in (".vtp", ".vtk") else _read_meshio
+    points, cells = reader(path)
+    chains = _chains(cells)
+    if not chains:
+        raise ValueError("the file has no polyline (line) cells")
+    return [points[c] for c in chains]
+
+
+def _file_curve(spec: FilamentSpec, scene_path: str | None) -> np.ndarray:
+    path = Path(spec.params["path"]).expanduser()
+    if not path.is_absolute() and scene_path is not None:
+        path = Path(scene_path).resolve().parent / path
+    key = f"filament[{spec.index}].path"
+    try:
+        polylines = read_polylines(path)
+    except (OSError, ValueError) as err:
+        raise SceneError(f"bad curve file: {getattr(err, 'strerror', None) or err}", scene_path,
+                         key, str(path)) from None
+    k = spec.params.get("polyline", 0)
+    if k >= len(polylines):
+        raise SceneError(f"{path} has {len(polylines)} polyline(s): allowed 0.."
+                         f"{len(polylines) - 1}", scene_path, f"filament[{spec.index}].polyline",
+                         k)
+    try:
+        return closed_polyline(polylines[k])
+    except ValueError as err:
+        raise SceneError(f"bad curve in polyline {k}: {err}", scene_path, key,
+                         str(path)) from None
+
+
+def shape_function(spec: FilamentSpec,
+                   scene_path: str | None = None) -> Callable[[np.ndarray], np.ndarray]:
+    """X(a) of a filament, (M,) parameters -> (M, 3) points, its center and perturbation
+    included (before resampling).  Curve files are read here, once."""
+    if spec.shape in _ANALYTIC:
+        sample, center = _ANALYTIC[spec.shape], np.asarray(spec.params.get("center", 0.0))
+
+        def base(a: np.ndarray) -> np.ndarray:
+            return sample(spec.params, a) + center
+    elif spec.shape == "points":
+        base = _spline(closed_polyline(spec.params["points"]))
+    elif spec.shape == "file":
+        base = _spline(_file_curve(spec, scene_path))
+    else:
+        raise SceneError("unknown shape", scene_path, f"filament[{spec.index}].shape", spec.shape)
+    mode, amplitude = spec.perturbation
+
+    def curve(a: np.ndarray) -> np.ndarray:
+        X = base(a)
+        X[:, 2] += amplitude * np.cos(mode * a)
+        return X
+
+    return curve
+
+
+def _resolved(X: np.ndarray, shift: np.ndarray | None, tol: float = 1e-13) -> bool:
+    """True when the top half of the spectrum of X (periodic part) and of its speed is below
+    tol relative to the largest mode."""
+    with np.errstate(all="ignore"):
+        Y, (_, speed) = periodic_part(X, shift), tangent_vectors(X, shift)
+    for f in (Y, speed):
+        c = np.abs(np.fft.rfft(f, axis=-1))
+        if not c[..., c.shape[-1] // 2:].max() <= tol * c.max():
+            return False
+    return True
+
+
+def initial_curve(spec: FilamentSpec, n: int, scene_path: str | None = None) -> InitialCurve:
+    """The filament ``spec`` as n points at equal arclength.
+
+    ``scene_path`` is the scene file: relative curve-file paths are taken from its folder and
+    errors (SceneError) name it.
+    """
+    shift = np.zeros(3)
+    if spec.periodic:
+        shift[2] = spec.params["pitch"] * spec.params["turns"]
+    curve, m, m_max = shape_function(spec, scene_path), 1024, max(8 * n, 1024)
+    while True:
+        X = curve(2 * np.pi * np.arange(m) / m)
+        if m >= m_max or _resolved(X, shift if spec.periodic else None):
+            break
+        m *= 2
+    try:
+        Xeq, length = resample_equal_arclength(X, n, shift=shift if spec.periodic else None)
+    except ValueError as err:
+        raise SceneError(f"cannot resample this curve to equal arclength: {err}", scene_path,
+                         f"filament[{spec.index}].shape", spec.shape) from None
+    return InitialCurve(np.asarray(Xeq), not spec.periodic, shift, float(length))

@@ -1,0 +1,249 @@
+"""The simulation loop: scene -> model -> stepper -> frames; checkpoints, guards, progress.
+
+``Simulation(scene).frames()`` yields one :class:`~filvtk.frame.Frame` per output time.
+``run(scene, out)`` is what ``filvtk run`` does: frames to the writers, checkpoints, resume.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+import sys
+import time as _time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .errors import RunEnded, SceneError
+from .frame import Frame
+from .timesteppers import Stepper
+
+CHECK_EVERY = 8          # steps between full stability checks (every frame is checked too)
+
+
+def build_model(scene):
+    """The model object for a scene (the registry of models and formulations)."""
+    from .shapes import initial_curve
+
+    curves = [initial_curve(spec, scene.points, scene.path) for spec in scene.filaments]
+    if scene.model == "curvature_flow":
+        if scene.formulation == "ktau":
+            from .models.baselines import KappaTau
+
+            return KappaTau(curves[0])
+        if scene.formulation == "cartesian":
+            from .models.baselines import Cartesian
+
+            return Cartesian(curves[0])
+        from .models.curvature_flow import CurvatureFlow
+
+        return CurvatureFlow(curves[0], gauge=scene.gauge)
+    if scene.model == "kirchhoff":
+        from .models.kirchhoff import KirchhoffRod
+
+        return KirchhoffRod(scene, curves[0])
+    if scene.model == "vortex":
+        from .models.vortex import VortexFilaments
+
+        return VortexFilaments(scene, curves)
+    raise SceneError("unknown model", scene.path, "model", scene.model)
+
+
+def _scene_key(scene) -> str:
+    """Fingerprint of everything but time.end: a run may be resumed with a later end."""
+    data = {k: v for k, v in scene.data.items()}
+    data["time"] = {k: v for k, v in data.get("time", {}).items() if k != "end"}
+    return hashlib.sha256(repr(sorted(_flatten(data).items())).encode()).hexdigest()
+
+
+def _flatten(d, prefix=""):
+    out = {}
+    for k, v in d.items():
+        if isinstance(v, dict):
+            out.update(_flatten(v, f"{prefix}{k}."))
+        else:
+            out[f"{prefix}{k}"] = repr(v)
+    return out
+
+
+class Simulation:
+    """A scene being integrated in time.
+
+    Parameters
+    ----------
+    scene : a validated :class:`filvtk.scene.Scene`
+    progress : show a progress bar on stderr (default: when stderr is a terminal)
+    """
+
+    def __init__(self, scene, progress: bool | None = None):
+        self.scene = scene
+        self.model = build_model(scene)
+        self.dt = scene.dt
+        self.steps_per_frame = max(1, round(scene.output.every / scene.dt))
+        self.total_steps = max(1, math.ceil(scene.end / scene.dt - 1e-9))
+        self.stepper = Stepper(scene.scheme, self.model, scene.dt, 0.0,
+                               self.model.initial_state())
+        self.progress = sys.stderr.isatty() if progress is None else progress
+        self.message = ""            # why the run ended early, if it did
+        self.wall_time = 0.0
+
+    # --- state ---------------------------------------------------------------------------------
+    @property
+    def step(self) -> int:
+        return self.stepper.nsteps
+
+    @property
+    def time(self) -> float:
+        return self.stepper.nsteps * self.dt
+
+    def frame(self) -> Frame:
+        """The frame at the current time."""
+        filaments, closed, diagnostics = self.model.fields(self.time, self.stepper.u)
+        return Frame(self.time, self.step, filaments, closed, diagnostics)
+
+    def state_dict(self) -> dict:
+        """Everything needed for an exact restart (the stepper's multistep history)."""
+        state = {"stepper": self.stepper.state_dict(), "scene_key": _scene_key(self.scene)}
+        if hasattr(self.model, "state_dict"):          # e.g. a warm start kept by the model
+            state["model"] = self.model.state_dict()
+        return state
+
+    def load_state(self, state: dict, source: str = "checkpoint") -> None:
+        if state["scene_key"] != _scene_key(self.scene):
+            raise SceneError("the checkpoint was made with a different scene; run without "
+                             "--resume or choose another --out", source, "--resume", True)
+        self.stepper.load_state(state["stepper"])
+        if "model" in state:
+            self.model.load_state(state["model"])
+
+    # --- the loop ------------------------------------------------------------------------------
+    def _advance(self, target: int, bar) -> None:
+        stepper, model, dt = self.stepper, self.model, self.dt
+        while stepper.nsteps < target:
+            n = min(CHECK_EVERY, target - stepper.nsteps)
+            with np.errstate(all="ignore"):          # a blow-up is reported by check()
+                for _ in range(n):
+                    stepper.step()
+            model.check(self.time, stepper.u, dt)
+            if bar is not None:
+                bar.update(n)
+
+    def frames(self):
+        """Yield a Frame at t = 0 (unless resumed past it) and at every output time.
+
+        Raises :class:`~filvtk.errors.UnstableRun` when the run becomes unstable; stops early
+        (with ``self.message`` set) when the physics ends the run (e.g. extinction).
+        """
+        bar = None
+        if self.progress:
+            from tqdm import tqdm
+
+            bar = tqdm(total=self.total_steps, initial=self.step, unit="step", file=sys.stderr,
+                       desc=self.scene.name, dynamic_ncols=True, leave=False)
+        start = _time.perf_counter()
+        try:
+            if self.step == 0:
+                self.model.check(0.0, self.stepper.u, self.dt)
+                yield self.frame()
+            while self.step < self.total_steps:
+                nxt = (self.step // self.steps_per_frame + 1) * self.steps_per_frame
+                try:
+                    self._advance(min(nxt, self.total_steps), bar)
+                except RunEnded as end:
+                    self.message = str(end)
+                    return
+                if bar is not None:
+                    bar.set_postfix_str(f"t={self.time:.4g}/{self.scene.end:g}", refresh=False)
+                yield self.frame()
+        finally:
+            self.wall_time += _time.perf_counter() - start
+            if bar is not None:
+                bar.close()
+
+
+# --- checkpoints ---------------------------------------------------------------------------
+def save_checkpoint(sim: Simulation, path: Path, frame_time: float) -> None:
+    """Write the exact solver state to ``path`` atomically (HDF5)."""
+    import h5py
+
+    from .output.atomic import atomic_path
+
+    state = sim.state_dict()
+    with atomic_path(path) as tmp:
+        with h5py.File(tmp, "w") as h5:
+            h5.attrs["scene_key"] = state["scene_key"]
+            h5.attrs["frame_time"] = frame_time
+            for part in ("stepper", "model"):
+                grp = h5.create_group(part)
+                for key, value in state.get(part, {}).items():
+                    grp[key] = np.asarray(value)
+
+
+def load_checkpoint(path: Path) -> tuple[dict, float]:
+    """Read a checkpoint: (state for Simulation.load_state, time of its frame)."""
+    import h5py
+
+    try:
+        with h5py.File(path, "r") as h5:
+            state = {"scene_key": str(h5.attrs["scene_key"])}
+            for part in ("stepper", "model"):
+                if part in h5 and (part == "stepper" or len(h5[part])):
+                    state[part] = {k: v[()] for k, v in h5[part].items()}
+            return state, float(h5.attrs["frame_time"])
+    except (OSError, KeyError) as err:
+        raise SceneError(f"cannot read the checkpoint ({err}); run without --resume",
+                         str(path), "--resume", True) from None
+
+
+@dataclass
+class RunResult:
+    """Summary of a finished (or cleanly stopped) run."""
+
+    out: Path
+    frames: int
+    steps: int
+    time: float
+    wall_time: float
+    message: str
+
+    @property
+    def steps_per_second(self) -> float:
+        return self.steps / self.wall_time if self.wall_time > 0 else float("nan")
+
+
+def run(scene, out: str | Path, resume: bool = False, progress: bool | None = None) -> RunResult:
+    """Run a scene and write the output folder of INTERFACE section 3 (what ``filvtk run`` does).
+
+    With ``resume=True`` and a ``checkpoint.h5`` in ``out``, continue from it; the frames after
+    the checkpoint are dropped and computed again.  An unstable run raises
+    :class:`~filvtk.errors.UnstableRun` after the frames up to the last good one, and the last
+    good checkpoint, are on disk.
+    """
+    from . import __version__
+    from .output import OutputWriter
+
+    out = Path(out)
+    sim = Simulation(scene, progress=progress)
+    ckpt = out / "checkpoint.h5"
+    resume_time = None
+    if resume and ckpt.exists():
+        state, resume_time = load_checkpoint(ckpt)
+        sim.load_state(state, str(ckpt))
+    frames_per_ckpt = max(1, round(scene.output.checkpoint_every / scene.output.every))
+    written = 0
+    steps0 = sim.step
+    writer = OutputWriter(out, scene.to_toml(), formats=scene.output.formats,
+                          tube_radius=scene.output.tube_radius,
+                          tube_sides=scene.output.tube_sides, version=__version__,
+                          resume_time=resume_time)
+    with writer:
+        for frame in sim.frames():
+            if resume_time is not None and frame.time <= resume_time + 1e-9:
+                continue
+            writer.write(frame)
+            written += 1
+            index = round(frame.time / scene.output.every)
+            if index % frames_per_ckpt == 0 or sim.step >= sim.total_steps:
+                save_checkpoint(sim, ckpt, frame.time)
+    return RunResult(out, written, sim.step - steps0, sim.time, sim.wall_time, sim.message)

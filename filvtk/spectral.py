@@ -1,0 +1,228 @@
+"""Periodic spectral grid on alpha in [0, 2*pi) with N points.
+
+Wavenumbers, derivatives of any order, the periodic antiderivative, trigonometric interpolation
+to arbitrary alpha and to finer grids, and an optional high-order exponential filter.
+
+FFT backend: pre-planned pyFFTW objects when pyfftw is importable (one plan per shape, dtype and
+kind, cached; their output buffers are reused, so results are copied before they are returned),
+``numpy.fft`` otherwise.  ``FILVTK_FFT=numpy|pyfftw`` forces one.  This module imports only
+numpy (and optionally pyfftw), so it runs in ParaView's Python (numpy 1.24).
+"""
+
+from __future__ import annotations
+
+import os
+from functools import cache
+
+import numpy as np
+
+__all__ = ["Grid", "fft", "ifft", "rfft", "irfft", "backend"]
+
+
+def _choose_backend() -> str:
+    wanted = os.environ.get("FILVTK_FFT", "").strip().lower()
+    if wanted not in ("", "numpy", "pyfftw"):
+        raise ValueError(f"FILVTK_FFT={wanted!r}: allowed values are 'numpy' and 'pyfftw'")
+    if wanted == "numpy":
+        return "numpy"
+    try:
+        import pyfftw  # noqa: F401
+    except ImportError:
+        if wanted == "pyfftw":
+            raise ImportError("FILVTK_FFT=pyfftw but pyfftw is not installed: "
+                              "pip install 'filvtk[fft]'") from None
+        return "numpy"
+    return "pyfftw"
+
+
+_BACKEND = _choose_backend()
+
+
+def backend() -> str:
+    """Name of the FFT backend in use: ``"pyfftw"`` or ``"numpy"``."""
+    return _BACKEND
+
+
+@cache
+def _plan(kind: str, shape: tuple, dtype: str, n: int):
+    import pyfftw
+
+    pyfftw.interfaces.cache.enable()
+    a = pyfftw.empty_aligned(shape, dtype=dtype)
+    build = {"fft": pyfftw.builders.fft, "ifft": pyfftw.builders.ifft,
+             "rfft": pyfftw.builders.rfft}
+    if kind == "irfft":
+        return pyfftw.builders.irfft(a, n=n, axis=-1, threads=1, planner_effort="FFTW_ESTIMATE",
+                                     avoid_copy=False, overwrite_input=False)
+    return build[kind](a, axis=-1, threads=1, planner_effort="FFTW_ESTIMATE", avoid_copy=False,
+                       overwrite_input=False)
+
+
+def _run(kind: str, x: np.ndarray, n: int, dtype: str) -> np.ndarray:
+    x = np.asarray(x, dtype=dtype)
+    plan = _plan(kind, x.shape, dtype, n)
+    plan.input_array[...] = x
+    return plan().copy()
+
+
+def fft(x: np.ndarray) -> np.ndarray:
+    """Complex FFT along the last axis."""
+    if _BACKEND == "numpy":
+        return np.fft.fft(x, axis=-1)
+    return _run("fft", x, x.shape[-1], "complex128")
+
+
+def ifft(x: np.ndarray) -> np.ndarray:
+    """Inverse complex FFT along the last axis."""
+    if _BACKEND == "numpy":
+        return np.fft.ifft(x, axis=-1)
+    # pyFFTW's ifft builder normalizes by 1/n like numpy.
+    return _run("ifft", x, x.shape[-1], "complex128")
+
+
+def rfft(x: np.ndarray) -> np.ndarray:
+    """Real-to-complex FFT along the last axis."""
+    if _BACKEND == "numpy":
+        return np.fft.rfft(x, axis=-1)
+    return _run("rfft", x, x.shape[-1], "float64")
+
+
+def irfft(x: np.ndarray, n: int) -> np.ndarray:
+    """Complex-to-real inverse FFT along the last axis, output length ``n``."""
+    if _BACKEND == "numpy":
+        return np.fft.irfft(x, n=n, axis=-1)
+    return _run("irfft", x, n, "complex128")
+
+
+class Grid:
+    """Uniform periodic grid alpha_j = j*h, h = 2*pi/N.
+
+    Attributes
+    ----------
+    n : number of points
+    h : grid spacing 2*pi/n
+    alpha : (n,) nodes
+    k : (n,) signed integer wavenumbers in FFT order (the Nyquist mode of even n is -n/2)
+    kr : (n//2+1,) wavenumbers of the real FFT
+    """
+
+    def __init__(self, n: int):
+        if n < 4:
+            raise ValueError(f"a spectral grid needs at least 4 points, got {n}")
+        self.n = int(n)
+        self.h = 2.0 * np.pi / self.n
+        self.alpha = self.h * np.arange(self.n)
+        self.k = np.fft.fftfreq(self.n, 1.0 / self.n)
+        self.kr = np.arange(self.n // 2 + 1, dtype=float)
+        # wavenumbers for odd derivatives: the Nyquist mode of an even grid has no derivative
+        self.k_odd = self.k.copy()
+        self.kr_odd = self.kr.copy()
+        if self.n % 2 == 0:
+            self.k_odd[self.n // 2] = 0.0
+            self.kr_odd[-1] = 0.0
+        self._ik = 1j * self.k_odd
+        self._ikr = 1j * self.kr_odd
+        inv = np.zeros(self.n)
+        inv[1:] = 1.0 / self.k[1:]
+        if self.n % 2 == 0:
+            inv[self.n // 2] = 0.0
+        self._inv_ik = -1j * inv                     # 1/(ik), zero for k = 0 and Nyquist
+        invr = np.zeros(self.kr.size)
+        invr[1:] = 1.0 / self.kr[1:]
+        if self.n % 2 == 0:
+            invr[-1] = 0.0
+        self._inv_ikr = -1j * invr
+
+    # --- transforms --------------------------------------------------------------------------
+    def _forward(self, f: np.ndarray) -> tuple[np.ndarray, bool]:
+        real = not np.iscomplexobj(f)
+        return (rfft(f) if real else fft(f)), real
+
+    def _backward(self, fh: np.ndarray, real: bool) -> np.ndarray:
+        return irfft(fh, self.n) if real else ifft(fh)
+
+    # --- calculus ------------------------------------------------------------------------------
+    def symbol(self, order: int, real: bool) -> np.ndarray:
+        """Fourier symbol (ik)^order (Nyquist zeroed for odd orders)."""
+        if order % 2:
+            return (self._ikr if real else self._ik) ** order
+        return (1j * (self.kr if real else self.k)) ** order
+
+    def deriv(self, f: np.ndarray, order: int = 1, scale: float = 1.0) -> np.ndarray:
+        """Spectral derivative (scale * d/dalpha)^order of f along the last axis.
+
+        Real input gives real output, complex input complex output.  Use ``scale = 2*pi/L``
+        for derivatives in arclength on an equal-arclength grid.
+        """
+        fh, real = self._forward(f)
+        return self._backward(fh * (self.symbol(order, real) * scale**order), real)
+
+    def antideriv(self, f: np.ndarray, scale: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
+        """Periodic antiderivative of f - mean(f), pinned to 0 at alpha = 0.
+
+        Returns ``(F, mean)`` with F(alpha) = scale * int_0^alpha (f - mean) dalpha'.  The full
+        antiderivative of f is ``F + scale * mean * alpha``.
+        """
+        fh, real = self._forward(f)
+        mean = fh[..., 0].real / self.n if real else fh[..., 0] / self.n
+        gh = fh * ((self._inv_ikr if real else self._inv_ik) * scale)
+        g = self._backward(gh, real)
+        return g - g[..., :1], mean
+
+    def mean(self, f: np.ndarray) -> np.ndarray:
+        """alpha-average <f> = (1/2pi) int f dalpha (exact for trigonometric polynomials)."""
+        return np.mean(f, axis=-1)
+
+    # --- interpolation -------------------------------------------------------------------------
+    def coefficients(self, f: np.ndarray) -> np.ndarray:
+        """Complex Fourier coefficients c_k (f = sum c_k e^{ik alpha}), FFT order, Nyquist split.
+
+        For even n the Nyquist coefficient is halved and used for both +n/2 and -n/2, so the
+        interpolant of real data is real.
+        """
+        return np.fft.fft(f, axis=-1) / self.n
+
+    def interp(self, f: np.ndarray, alpha: np.ndarray) -> np.ndarray:
+        """Trigonometric interpolant of f (last axis on this grid) evaluated at arbitrary alpha.
+
+        Cost O(n * len(alpha)); use :meth:`refine` for a uniform finer grid.
+        """
+        alpha = np.asarray(alpha, dtype=float)
+        c = self.coefficients(f)
+        k = self.k
+        w = np.ones(self.n)
+        if self.n % 2 == 0:
+            w[self.n // 2] = 0.5
+        e = np.exp(1j * np.multiply.outer(alpha, k)) * w            # (m, n)
+        out = c @ e.T
+        if self.n % 2 == 0:                                          # the +n/2 twin
+            out = out + 0.5 * np.multiply.outer(c[..., self.n // 2],
+                                                np.exp(0.5j * self.n * alpha))
+        return out if np.iscomplexobj(f) else out.real
+
+    def refine(self, f: np.ndarray, m: int) -> np.ndarray:
+        """Values of the trigonometric interpolant of f on the uniform grid of m >= n points."""
+        if m < self.n:
+            raise ValueError(f"refine to m={m} < n={self.n}")
+        c = np.fft.fft(f, axis=-1)
+        pad = np.zeros(c.shape[:-1] + (m,), dtype=complex)
+        half = (self.n + 1) // 2
+        pad[..., :half] = c[..., :half]
+        pad[..., m - (self.n - half):] = c[..., half:]
+        if self.n % 2 == 0 and m > self.n:                          # split the Nyquist mode
+            nyq = c[..., self.n // 2]
+            pad[..., m - self.n // 2] = 0.5 * nyq
+            pad[..., self.n // 2] = 0.5 * nyq
+        g = np.fft.ifft(pad, axis=-1) * (m / self.n)
+        return g if np.iscomplexobj(f) else g.real
+
+    # --- filter --------------------------------------------------------------------------------
+    def filter_symbol(self, strength: float = 36.0, order: int = 36, real: bool = False):
+        """exp(-strength (|k|/(n/2))^order), the high-order filter of MATH section 7."""
+        k = self.kr if real else np.abs(self.k)
+        return np.exp(-strength * (k / (self.n / 2)) ** order)
+
+    def filter(self, f: np.ndarray, strength: float = 36.0, order: int = 36) -> np.ndarray:
+        """Apply the high-order exponential filter to f."""
+        fh, real = self._forward(f)
+        return self._backward(fh * self.filter_symbol(strength, order, real), real)

@@ -1,0 +1,268 @@
+"""The command line and the output contract: exit codes, one-line errors, output arrays,
+kill-and-resume, atomic output, a user's .vtp curve."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import h5py
+import numpy as np
+import pytest
+from conftest import EXAMPLES
+
+POINT_ARRAYS = {"curvature": 1, "kappa1": 1, "kappa2": 1, "twist": 1, "arclength": 1,
+                "tangent": 3, "velocity": 3, "filament_id": 1}
+
+
+def filvtk(*args, timeout=300, **kw):
+    return subprocess.run([sys.executable, "-m", "filvtk", *map(str, args)], capture_output=True,
+                          text=True, timeout=timeout, **kw)
+
+
+def write_scene(path: Path, body: str) -> Path:
+    path.write_text(body)
+    return path
+
+
+SHORT = """name = "short"
+model = "curvature_flow"
+[grid]
+points = 64
+[time]
+dt = 0.002
+end = 0.2
+[[filament]]
+shape = "thesis_curve"
+[output]
+every = 0.02
+checkpoint_every = 0.1
+"""
+
+
+# --- bad input: exit 2, one line naming key and value, no traceback -------------------------------
+BAD = [
+    ("unknown key", SHORT.replace("points = 64", "pionts = 64"), ["grid.pionts", "points"]),
+    ("wrong type", SHORT.replace("dt = 0.002", 'dt = "fast"'), ["time.dt", "fast"]),
+    ("out of range", SHORT.replace("points = 64", "points = 7"), ["grid.points", "7"]),
+    ("not allowed", SHORT.replace('model = "curvature_flow"', 'model = "rod"'), ["model", "rod"]),
+    ("combination", SHORT.replace("end = 0.2", 'end = 0.2\nscheme = "rk4"'), ["rk4"]),
+    ("dt vs every", SHORT.replace("dt = 0.002", "dt = 0.003"), ["time.dt", "0.003"]),
+    ("toml syntax", SHORT.replace("points = 64", "points = = 64"), ["line"]),
+    ("missing curve file", SHORT.replace('shape = "thesis_curve"',
+                                         'shape = "file"\npath = "nope.vtp"'), ["nope.vtp"]),
+]
+
+
+@pytest.mark.parametrize("what,text,words", BAD, ids=[b[0] for b in BAD])
+def test_bad_scene_is_one_line_exit_2(tmp_path, what, text, words):
+    scene = write_scene(tmp_path / "bad.toml", text)
+    for cmd in (["run", scene, "--out", tmp_path / "o"], ["validate", scene]):
+        res = filvtk(*cmd)
+        assert res.returncode == 2, res.stderr
+        lines = res.stderr.strip().splitlines()
+        assert len(lines) == 1 and "Traceback" not in res.stderr
+        assert "bad.toml" in lines[0]
+        for w in words:
+            assert w in lines[0]
+
+
+def test_bad_override_and_missing_scene(tmp_path):
+    scene = write_scene(tmp_path / "s.toml", SHORT)
+    res = filvtk("run", scene, "--set", "time.dt=-1", "--out", tmp_path / "o")
+    assert res.returncode == 2 and "time.dt" in res.stderr and "-1" in res.stderr
+    res = filvtk("run", tmp_path / "missing.toml")
+    assert res.returncode == 2 and "missing.toml" in res.stderr
+    assert len(res.stderr.strip().splitlines()) == 1
+
+
+def test_unwritable_output_folder(tmp_path):
+    scene = write_scene(tmp_path / "s.toml", SHORT)
+    blocker = tmp_path / "file"
+    blocker.write_text("not a folder")
+    res = filvtk("run", scene, "--out", blocker / "sub", "--quiet")
+    assert res.returncode == 2 and "Traceback" not in res.stderr
+    assert str(blocker) in res.stderr
+
+
+def test_unstable_run_exit_3_keeps_output(tmp_path):
+    scene = write_scene(tmp_path / "k.toml", (EXAMPLES / "ktau_breakdown.toml").read_text()
+                        .replace("points = 256", "points = 128"))
+    out = tmp_path / "o"
+    res = filvtk("run", scene, "--out", out, "--quiet")
+    assert res.returncode == 3
+    line = res.stderr.strip().splitlines()[-1]
+    assert "t = 1.0" in line and "kappa" in line and "Traceback" not in res.stderr
+    entries = ET.parse(out / "centerline.pvd").getroot().iter("DataSet")
+    times = [float(e.get("timestep")) for e in entries]
+    assert 0.9 < times[-1] < 1.02
+    with h5py.File(out / "checkpoint.h5", "r") as h5:
+        assert np.isfinite(h5["stepper"]["u"][...]).all()
+
+
+def test_help_is_complete():
+    res = filvtk("--help")
+    assert res.returncode == 0
+    for cmd in ("run", "validate", "info"):
+        assert cmd in res.stdout
+        sub = filvtk(cmd, "--help")
+        assert sub.returncode == 0 and "usage" in sub.stdout
+    assert "--resume" in filvtk("run", "--help").stdout
+
+
+# --- the output folder of INTERFACE section 3 ----------------------------------------------------
+@pytest.fixture(scope="module")
+def short_run(tmp_path_factory):
+    d = tmp_path_factory.mktemp("run")
+    scene = write_scene(d / "short.toml", SHORT)
+    res = filvtk("run", scene, "--out", d / "out", "--quiet")
+    assert res.returncode == 0, res.stderr
+    return d / "out"
+
+
+def test_output_contract_pyvista_and_vtk(short_run):
+    import pyvista as pv
+    from vtkmodules.vtkIOXML import vtkXMLPolyDataReader
+
+    for name in ("centerline.pvd", "tube.pvd", "state.h5", "diagnostics.csv", "diagnostics.png",
+                 "scene.toml", "checkpoint.h5"):
+        assert (short_run / name).is_file(), name
+    reader = pv.get_reader(str(short_run / "centerline.pvd"))
+    assert np.allclose(reader.time_values, np.arange(11) * 0.02)
+    reader.set_active_time_value(0.1)
+    mesh = reader.read()[0]
+    assert mesh.n_points == 64 and mesh.n_cells == 1
+    assert mesh.get_cell(0).point_ids[-1] == mesh.get_cell(0).point_ids[0]   # closed cell
+    for name, comps in POINT_ARRAYS.items():
+        arr = mesh.point_data[name]
+        assert arr.shape == ((64,) if comps == 1 else (64, comps)), name
+    assert mesh.point_data["curvature"].dtype == np.float64
+    assert "contact_force" not in mesh.point_data                      # contact is off
+    assert abs(mesh.field_data["TimeValue"][0] - 0.1) < 1e-12
+    assert "length" in mesh.field_data and "writhe" in mesh.field_data
+    tubes = pv.get_reader(str(short_run / "tube.pvd"))
+    tubes.set_active_time_value(0.2)
+    tube = tubes.read()[0]
+    assert tube.n_points > 64 * 8 and set(POINT_ARRAYS) <= set(tube.point_data.keys())
+    files = sorted((short_run / "centerline").glob("*.vtp"))
+    vr = vtkXMLPolyDataReader()
+    vr.SetFileName(str(files[-1]))
+    vr.Update()
+    out = vr.GetOutput()
+    assert out.GetNumberOfPoints() == 64
+    for name in POINT_ARRAYS:
+        assert out.GetPointData().GetArray(name) is not None
+
+
+def test_state_h5_matches_frames(short_run):
+    import pyvista as pv
+
+    with h5py.File(short_run / "state.h5", "r") as h5:
+        assert h5["X"].shape == (11, 1, 64, 3) and h5["kappa1"].shape == (11, 1, 64)
+        assert "[grid]" in h5.attrs["scene"] and h5.attrs["filvtk_version"] == "0.1.0"
+        x_last = h5["X"][-1, 0]
+        length = h5["length"][:, 0]
+    reader = pv.get_reader(str(short_run / "centerline.pvd"))
+    reader.set_active_time_value(0.2)
+    assert np.array_equal(reader.read()[0].points, x_last)
+    assert np.all(np.diff(length) < 0)                               # L_t = -oint kappa^2 ds
+
+
+def test_info_of_run_and_scene(short_run):
+    res = filvtk("info", short_run)
+    assert res.returncode == 0 and "11 frames" in res.stdout and "length" in res.stdout
+    res = filvtk("info", short_run / "scene.toml")
+    assert res.returncode == 0 and "points = 64" in res.stdout
+
+
+# --- kill and resume ------------------------------------------------------------------------------
+LONG = SHORT.replace("end = 0.2", "end = 3.0").replace("points = 64", "points = 128") \
+    .replace("dt = 0.002", "dt = 0.0001").replace('shape = "thesis_curve"',
+                                                 'shape = "trefoil"') \
+    .replace("checkpoint_every = 0.1", "checkpoint_every = 0.04")
+
+
+def _kill_when(out: Path, cmd, ready) -> None:
+    proc = subprocess.Popen([sys.executable, "-m", "filvtk", *map(str, cmd)],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.time() + 120
+    while not ready() and time.time() < deadline and proc.poll() is None:
+        time.sleep(0.01)
+    assert proc.poll() is None, "the run finished before it could be killed"
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait()
+
+
+def test_kill_and_resume_is_bitwise(tmp_path):
+    scene = write_scene(tmp_path / "long.toml", LONG.replace("end = 3.0", "end = 0.3"))
+    ref = tmp_path / "ref"
+    assert filvtk("run", scene, "--out", ref, "--quiet").returncode == 0
+    out = tmp_path / "killed"
+
+    def ready():
+        pvd = out / "centerline.pvd"
+        return pvd.exists() and pvd.read_text().count("<DataSet") >= 6
+    _kill_when(out, ["run", scene, "--out", out, "--quiet"], ready)
+    with h5py.File(out / "checkpoint.h5", "r") as h5:
+        assert 0 < h5.attrs["frame_time"] < 0.3                  # killed in the middle
+    res = filvtk("run", scene, "--out", out, "--resume", "--quiet")
+    assert res.returncode == 0, res.stderr
+    with h5py.File(ref / "state.h5", "r") as a, h5py.File(out / "state.h5", "r") as b:
+        assert np.array_equal(a["time"][...], b["time"][...])
+        assert np.array_equal(a["X"][...], b["X"][...])
+        assert np.array_equal(a["kappa1"][...], b["kappa1"][...])
+    with h5py.File(ref / "checkpoint.h5", "r") as a, h5py.File(out / "checkpoint.h5", "r") as b:
+        assert np.array_equal(a["stepper"]["u"][...], b["stepper"]["u"][...])
+
+
+def test_killed_while_writing_leaves_readable_files(tmp_path):
+    """SIGKILL at arbitrary moments: every file named by the .pvd reads, the csv parses."""
+    import pyvista as pv
+
+    scene = write_scene(tmp_path / "w.toml", LONG.replace("dt = 0.0001", "dt = 0.0005")
+                        .replace("every = 0.02", "every = 0.001")
+                        .replace("checkpoint_every = 0.04", "checkpoint_every = 0.01"))
+    out = tmp_path / "o"
+    rng = np.random.default_rng(7)
+    for i in range(4):
+        deadline = time.time() + 2.5 + rng.uniform(0, 1.5)
+        cmd = ["run", scene, "--out", out, "--quiet"] + (["--resume"] if i else [])
+        _kill_when(out, cmd, lambda deadline=deadline: time.time() > deadline)
+        for series in ("centerline", "tube"):
+            pvd = out / f"{series}.pvd"
+            if not pvd.exists():
+                continue
+            entries = list(ET.parse(pvd).getroot().iter("DataSet"))
+            assert entries
+            for e in entries[-3:]:
+                assert pv.read(str(out / e.get("file"))).n_points > 0
+        rows = (out / "diagnostics.csv").read_text().strip().splitlines()
+        assert all(len(r.split(",")) == len(rows[0].split(",")) for r in rows)
+        with h5py.File(out / "checkpoint.h5", "r") as h5:
+            assert np.isfinite(h5["stepper"]["u"][...]).all()
+
+
+# --- a user's curve from a .vtp file --------------------------------------------------------
+def test_scene_from_user_vtp_curve_runs(tmp_path):
+    import pyvista as pv
+
+    a = np.linspace(0, 2 * np.pi, 200, endpoint=False)
+    pts = np.stack([np.cos(a) * (1 + 0.3 * np.cos(3 * a)), np.sin(a) * (1 + 0.3 * np.cos(3 * a)),
+                    0.4 * np.sin(2 * a)], axis=1)
+    line = pv.PolyData(pts)
+    line.lines = np.hstack([[201], np.arange(200), [0]])
+    line.save(tmp_path / "curve.vtp")
+    scene = write_scene(tmp_path / "user.toml", SHORT.replace(
+        'shape = "thesis_curve"', 'shape = "file"\npath = "curve.vtp"'))
+    res = filvtk("run", scene, "--out", tmp_path / "o", "--quiet")
+    assert res.returncode == 0, res.stderr
+    with h5py.File(tmp_path / "o" / "state.h5", "r") as h5:
+        length = h5["length"][:, 0]
+    assert length[0] == pytest.approx(np.sum(np.linalg.norm(np.roll(pts, -1, 0) - pts, axis=1)),
+                                      rel=2e-3)
+    assert np.all(np.diff(length) < 0)

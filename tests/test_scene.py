@@ -1,0 +1,342 @@
+"""Scene files: defaults, validation errors (one line naming file, key, value), overrides and
+the to_toml -> load_scene round trip."""
+
+from __future__ import annotations
+
+import math
+import sys
+
+import pytest
+
+from filvtk.errors import SceneError
+from filvtk.scene import (
+    SCHEMA,
+    Contact,
+    Output,
+    Physics,
+    Scene,
+    load_scene,
+    parse_overrides,
+    reference,
+    scene_from_dict,
+)
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover
+    import tomli as tomllib
+
+CIRCLE = [{"shape": "circle"}]
+
+
+def scene(**top) -> Scene:
+    top.setdefault("filament", CIRCLE)
+    return scene_from_dict(top)
+
+
+def write(tmp_path, text: str, name: str = "clover.toml"):
+    path = tmp_path / name
+    path.write_text(text, encoding="utf-8")
+    return path
+
+
+def error_of(build, *args, **kwargs) -> SceneError:
+    with pytest.raises(SceneError) as info:
+        build(*args, **kwargs)
+    message = str(info.value)
+    assert "\n" not in message and "Traceback" not in message
+    return info.value
+
+
+# --- defaults ----------------------------------------------------------------------------------
+def test_defaults_fill_every_documented_field():
+    s = scene()
+    assert (s.name, s.model, s.points, s.dt, s.end) == ("scene", "curvature_flow", 256, 1e-3, 1.0)
+    assert (s.scheme, s.formulation, s.gauge) == ("sbdf4", "k1k2w", "uniform")
+    assert s.physics == Physics(1.0, 1.0, 1.0, 1.0, 0.05)
+    assert s.effects.contact == Contact(False, "ramp", 10.0, 100.0, 20, 10.0,
+                                        ((12.0, 0.005), (8.0, 0.1)))
+    assert s.effects.interaction == "none"
+    assert s.output == Output(0.1, 0.07, 16, ("pvd", "h5"), 1.0)
+    (f,) = s.filaments
+    assert (f.shape, f.params) == ("circle", {"radius": 1.0, "center": (0.0, 0.0, 0.0)})
+    assert (f.twist_total, f.twist_profile, f.circulation, f.periodic, f.perturbation) == \
+        (0.0, "uniform", 1.0, False, (2, 0.0))
+    # data: every key of the schema resolved (gauge: curvature_flow only)
+    for table in ("grid", "time", "physics", "output"):
+        assert set(s.data[table]) == set(SCHEMA[table]), table
+    assert set(s.data["effects"]["contact"]) == set(SCHEMA["effects"]["contact"])
+    assert s.data["filament"][0] == {"shape": "circle", "radius": 1.0, "center": [0, 0, 0],
+                                     "periodic": False,
+                                     "perturbation": {"mode": 2, "amplitude": 0.0}}
+
+
+def test_model_dependent_defaults():
+    assert scene(model="vortex").scheme == "cnlf"
+    assert scene(model="kirchhoff").scheme == "sbdf4"
+    assert scene(time={"formulation": "cartesian"}).scheme == "rk4"
+    rod = scene(model="kirchhoff", filament=[{"shape": "circle", "twist": {"total": 5.0}}])
+    assert rod.filaments[0].twist_total == 5.0 and rod.filaments[0].twist_profile == "uniform"
+    assert "gauge" not in rod.data["time"] and "circulation" not in rod.data["filament"][0]
+    assert scene(model="kirchhoff", effects={"contact": {"law": "thesis"}}).effects.contact.enabled
+    off = scene(model="kirchhoff", effects={"contact": {"enabled": False}})
+    assert not off.effects.contact.enabled
+
+
+def test_name_defaults_to_file_stem_and_int_is_a_float(tmp_path):
+    s = load_scene(write(tmp_path, '[[filament]]\nshape = "circle"\nradius = 2\n', "ring.toml"))
+    assert s.name == "ring" and s.filaments[0].params["radius"] == 2.0
+    assert isinstance(s.filaments[0].params["radius"], float)
+
+
+def test_a_single_filament_table_is_accepted():
+    s = scene_from_dict({"filament": {"shape": "ellipse", "axes": [3, 1]}})
+    assert s.filaments[0].params["axes"] == (3.0, 1.0)
+
+
+def test_reference_lists_every_key_with_its_default():
+    text = reference()
+    assert "physics.drag.translational" in text and "effects.contact.cutoffs" in text
+    assert "filament(periodic helix).pitch" in text and "6.28318" in text
+
+
+# --- errors ------------------------------------------------------------------------------------
+BAD = [  # (scene dict, dotted key, words that must be in the message)
+    ({"grid": {"points": 255}}, "grid.points", ["255", "even"]),
+    ({"grid": {"points": 8}}, "grid.points", ["8", ">= 16"]),
+    ({"grid": {"points": 256.0}}, "grid.points", ["integer"]),
+    ({"time": {"dt": True}}, "time.dt", ["True", "number"]),
+    ({"time": {"dt": "0.1"}}, "time.dt", ["'0.1'", "number"]),
+    ({"time": {"end": -1}}, "time.end", ["-1", "> 0"]),
+    ({"time": {"dt": float("inf")}}, "time.dt", ["finite"]),
+    ({"time": {"dt": 0.003}}, "time.dt", ["0.003", "divide output.every", "0.0030303"]),
+    ({"time": {"dt": 0.5}}, "time.dt", ["0.5", "<= output.every"]),
+    ({"output": {"checkpoint_every": 0.25}}, "output.checkpoint_every",
+     ["0.25", "multiple of output.every"]),
+    ({"model": "kirchoff"}, "model", ["'kirchoff'", "did you mean 'kirchhoff'", "'vortex'"]),
+    ({"time": {"scheme": "sbdf5"}}, "time.scheme", ["'sbdf5'", "'sbdf4'", "'cnlf'"]),
+    ({"model": "kirchhoff", "time": {"formulation": "ktau"}}, "time.formulation",
+     ["'ktau'", "curvature_flow"]),
+    ({"model": "vortex", "time": {"formulation": "cartesian"}}, "time.formulation",
+     ["'cartesian'", "curvature_flow"]),
+    ({"time": {"scheme": "rk4"}}, "time.scheme", ["'rk4'", "cartesian"]),
+    ({"time": {"formulation": "cartesian", "scheme": "sbdf2"}}, "time.scheme",
+     ["'sbdf2'", "'rk4'"]),
+    ({"model": "vortex", "time": {"gauge": "lambda3"}}, "time.gauge",
+     ["'lambda3'", "curvature_flow"]),
+    ({"time": {"gauge": "bishop"}}, "time.gauge", ["'bishop'", "'uniform'", "'lambda3'"]),
+    ({"effects": {"contact": {"enabled": True}}}, "effects.contact.enabled",
+     ["True", "kirchhoff"]),
+    ({"model": "kirchhoff", "effects": {"contact": {"lw": "ramp"}}}, "effects.contact.lw",
+     ["unknown key", "did you mean 'law'"]),
+    ({"model": "kirchhoff", "effects": {"contact": {"law": "soft"}}}, "effects.contact.law",
+     ["'soft'", "'ramp'", "'thesis'"]),
+    ({"model": "kirchhoff", "effects": {"contact": {"exclude": -1}}},
+     "effects.contact.exclude", ["-1", ">= 0"]),
+    ({"model": "kirchhoff", "effects": {"contact": {"cutoffs": [[12, 0.1, 3]]}}},
+     "effects.contact.cutoffs", ["2 numbers"]),
+    ({"effects": {"interaction": "kmd"}}, "effects.interaction", ["'kmd'", "vortex"]),
+    ({"model": "vortex", "effects": {"interaction": "kdm"}}, "effects.interaction",
+     ["did you mean 'kmd'", "'biot_savart'"]),
+    ({"physics": {"bendng": 1.0}}, "physics.bendng",
+     ["unknown key", "did you mean 'bending'", "twisting"]),
+    ({"physics": {"drag": {"translational": 1, "rotationl": 2}}}, "physics.drag.rotationl",
+     ["unknown key", "did you mean 'rotational'"]),
+    ({"physics": {"drag": 3}}, "physics.drag", ["3", "table"]),
+    ({"physics": {"twisting": 0}}, "physics.twisting", ["0", "> 0"]),
+    ({"output": {"formats": ["pvd", "vtu"]}}, "output.formats", ["'vtu'", "'vtkhdf'"]),
+    ({"output": {"formats": []}}, "output.formats", ["non-empty"]),
+    ({"output": {"tube": {"sides": 2}}}, "output.tube.sides", ["2", ">= 3"]),
+    ({"outptu": {}}, "outptu", ["unknown key", "did you mean 'output'"]),
+    ({"name": "a/b"}, "name", ["'a/b'", "'/'"]),
+    ({"filament": []}, "filament", ["exactly one [[filament]]"]),
+    ({"filament": CIRCLE * 2}, "filament", ["2 filaments", "exactly one"]),
+    ({"model": "vortex", "filament": []}, "filament", ["at least one"]),
+    ({"filament": [{"radius": 1}]}, "filament[0].shape", ["missing", "'thesis_curve'"]),
+    ({"filament": [{"shape": "circel"}]}, "filament[0].shape", ["did you mean 'circle'"]),
+    ({"filament": [{"shape": "circle", "raduis": 2}]}, "filament[0].raduis",
+     ["unknown key for shape 'circle'", "did you mean 'radius'"]),
+    ({"filament": [{"shape": "circle", "axes": [1, 2]}]}, "filament[0].axes",
+     ["unknown key for shape 'circle'"]),
+    ({"filament": [{"shape": "circle", "radius": -1}]}, "filament[0].radius", ["-1", "> 0"]),
+    ({"filament": [{"shape": "circle", "center": [0, 0]}]}, "filament[0].center",
+     ["3 numbers"]),
+    ({"filament": [{"shape": "circle", "twist": {"total": 5}}]}, "filament[0].twist",
+     ["kirchhoff"]),
+    ({"model": "kirchhoff", "filament": [{"shape": "circle", "twist": {"totl": 5}}]},
+     "filament[0].twist.totl", ["did you mean 'total'"]),
+    ({"model": "kirchhoff", "filament": [{"shape": "circle",
+                                           "twist": {"profile": "gauss"}}]},
+     "filament[0].twist.profile", ["'gauss'", "'localized'", "'sine'"]),
+    ({"filament": [{"shape": "circle", "circulation": 2}]}, "filament[0].circulation",
+     ["vortex"]),
+    ({"filament": [{"shape": "helix", "periodic": True}]}, "filament[0].periodic",
+     ["vortex"]),
+    ({"model": "vortex", "filament": [{"shape": "circle", "periodic": True}]},
+     "filament[0].periodic", ["'circle'", "'helix'"]),
+    ({"model": "vortex", "filament": [{"shape": "helix", "periodic": True,
+                                        "major_radius": 2}]},
+     "filament[0].major_radius", ["unknown key", "periodic = true"]),
+    ({"filament": [{"shape": "helix", "major_radius": 1.0}]}, "filament[0].major_radius",
+     ["1.0", "must exceed radius"]),
+    ({"filament": [{"shape": "helix", "axis": "x"}]}, "filament[0].axis", ["'x'", "'z'"]),
+    ({"filament": [{"shape": "helix", "turns": 2.5}]}, "filament[0].turns", ["integer"]),
+    ({"filament": [{"shape": "circle", "perturbation": {"mode": 0}}]},
+     "filament[0].perturbation.mode", [">= 1"]),
+    ({"filament": [{"shape": "circle", "perturbation": {"amp": 0.1}}]},
+     "filament[0].perturbation.amp", ["did you mean 'amplitude'"]),
+    ({"filament": [{"shape": "fourier", "x": [0, 1]}]}, "filament[0].x", ["odd length"]),
+    ({"filament": [{"shape": "fourier", "x": [0], "y": [1], "z": [2]}]}, "filament[0].x",
+     ["single point"]),
+    ({"filament": [{"shape": "points"}]}, "filament[0].points", ["missing"]),
+    ({"filament": [{"shape": "points", "points": [[0, 0, 0], [1, 0, 0], [0, 1, 0]]}]},
+     "filament[0].points", ["at least 4"]),
+    ({"filament": [{"shape": "points",
+                    "points": [[0, 0, 0], [1, 0, 0], [1, 0, 0], [0, 1, 0], [1, 1, 1]]}]},
+     "filament[0].points", ["consecutive repeated points"]),
+    ({"filament": [{"shape": "points",
+                    "points": [[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 0]]}]},
+     "filament[0].points", ["at least 4 distinct points, got 3"]),
+    ({"filament": [{"shape": "points", "points": [[0, 0, 0], [1, 0], [0, 1, 0], [1, 1, 0]]}]},
+     "filament[0].points", ["3 numbers"]),
+    ({"filament": [{"shape": "file"}]}, "filament[0].path", ["missing"]),
+    ({"filament": [{"shape": "file", "path": "no/such.vtp"}]}, "filament[0].path",
+     ["'no/such.vtp'", "no such curve file"]),
+]
+
+
+@pytest.mark.parametrize("data, key, words", BAD, ids=[b[1] + ":" + b[2][0] for b in BAD])
+def test_every_error_names_file_key_and_value(data, key, words):
+    err = error_of(scene, **data)
+    message = str(err)
+    assert err.key == key and err.file == "<dict>"
+    assert message.startswith(f"<dict>: {key} = ")
+    for word in words:
+        assert word in message, (word, message)
+
+
+def test_did_you_mean_message_in_a_file(tmp_path):
+    path = write(tmp_path, 'model = "kirchhoff"\n[[filament]]\nshape = "circle"\n'
+                           '[physics]\nbendng = 1.0\n')
+    err = error_of(load_scene, path)
+    assert str(err).startswith(f"{path}: physics.bendng = 1.0: unknown key; "
+                               "did you mean 'bending'?")
+
+
+def test_unreadable_scene_files(tmp_path):
+    assert "no such scene file" in str(error_of(load_scene, tmp_path / "gone.toml"))
+    assert "cannot read" in str(error_of(load_scene, tmp_path))
+    binary = tmp_path / "b.toml"
+    binary.write_bytes(b"\xff\xfe\x00name")
+    assert "UTF-8" in str(error_of(load_scene, binary))
+
+
+@pytest.mark.parametrize("text, line", [("name = \"x\"\nmodel = = 2\n", 2),
+                                        ("[time]\ndt = 0.1\n[time]\nend = 2\n", 3),
+                                        ("a = 1\nb = [1,\n", 3)])
+def test_toml_syntax_errors_give_the_line(tmp_path, text, line):
+    path = write(tmp_path, text)
+    message = str(error_of(load_scene, path))
+    assert message.startswith(f"{path}: TOML syntax error") and f"line {line}" in message
+
+
+# --- overrides ---------------------------------------------------------------------------------
+def test_parse_overrides_takes_toml_values_or_bare_strings():
+    got = parse_overrides(["time.dt=0.01", 'output.formats=["pvd"]', "name=foo",
+                           "effects.contact.enabled=false", "grid.points = 128",
+                           "filament.0.center=[1, 2, 3]"])
+    assert got == {"time.dt": 0.01, "output.formats": ["pvd"], "name": "foo",
+                   "effects.contact.enabled": False, "grid.points": 128,
+                   "filament.0.center": [1, 2, 3]}
+    assert isinstance(got["grid.points"], int)
+    err = error_of(parse_overrides, ["time.dt"])
+    assert err.file == "--set" and "KEY=VALUE" in str(err)
+    assert error_of(parse_overrides, ["time..dt=1"]).file == "--set"
+
+
+def test_overrides_reach_every_level(tmp_path):
+    path = write(tmp_path, 'model = "vortex"\n[time]\ndt = 0.01\n'
+                           '[[filament]]\nshape = "circle"\n[[filament]]\nshape = "circle"\n')
+    s = load_scene(path, overrides=parse_overrides(
+        ["time.dt=0.02", "filament.radius=2", "filament.1.center=[0, 0, 1]", "time.end=3",
+         "effects.interaction=kmd", "physics.drag.rotational=10"]))
+    assert (s.dt, s.end, s.effects.interaction, s.physics.drag_rotational) == \
+        (0.02, 3.0, "kmd", 10.0)
+    assert [f.params["radius"] for f in s.filaments] == [2.0, 2.0]
+    assert [f.params["center"] for f in s.filaments] == [(0, 0, 0), (0, 0, 1)]
+    assert load_scene(path).dt == 0.01                     # the file is not changed
+    assert "unknown key" in str(error_of(load_scene, path, {"time.dtt": 0.1}))
+    assert "out of range" in str(error_of(load_scene, path, {"filament.2.radius": 1.0}))
+    assert "not a table" in str(error_of(load_scene, path, {"time.dt.x": 1.0}))
+    assert error_of(load_scene, path, {"time.dt": "fast"}).key == "time.dt"
+
+
+def test_scene_from_dict_does_not_modify_its_input():
+    data = {"filament": [{"shape": "circle"}], "time": {"dt": 0.01}}
+    s = scene_from_dict(data, overrides={"filament.radius": 3.0, "time.dt": 0.05})
+    assert s.dt == 0.05 and s.filaments[0].params["radius"] == 3.0
+    assert data == {"filament": [{"shape": "circle"}], "time": {"dt": 0.01}}
+
+
+def test_default_checkpoint_interval_is_a_multiple_of_the_output_interval():
+    assert scene(output={"every": 0.3}).output.checkpoint_every == pytest.approx(1.2)
+    assert scene(output={"every": 0.02}).output.checkpoint_every == pytest.approx(1.0)
+    assert scene(output={"every": 2.5}).output.checkpoint_every == 2.5
+
+
+def test_dt_that_divides_up_to_rounding_is_accepted():
+    assert scene(time={"dt": 0.1 / 3}).dt == pytest.approx(0.1 / 3)
+    assert scene(time={"dt": 0.00125}, output={"every": 0.05, "checkpoint_every": 0.35}).dt == \
+        0.00125
+
+
+# --- round trip --------------------------------------------------------------------------------
+def _round_trip(tmp_path, s: Scene) -> Scene:
+    text = s.to_toml()
+    tomllib.loads(text)                                    # valid TOML
+    again = load_scene(write(tmp_path, text, "resolved.toml"))
+    assert again == s and again.data == s.data
+    assert again.to_toml() == text                         # a fixed point
+    return again
+
+
+def test_round_trip_kirchhoff_with_contact(tmp_path):
+    s = scene_from_dict({
+        "name": 'clover "5" é', "model": "kirchhoff", "grid": {"points": 128},
+        "time": {"dt": 0.00125, "end": 12.0, "scheme": "sbdf2"},
+        "filament": [{"shape": "circle", "twist": {"total": 5.0, "profile": "localized"},
+                      "perturbation": {"mode": 3, "amplitude": 1e-3}}],
+        "physics": {"bending": 2, "drag": {"rotational": 10.0}},
+        "effects": {"contact": {"law": "thesis", "cutoffs": [[14, 0.004], [8, 0.04]]}},
+        "output": {"every": 0.05, "formats": ["vtkhdf"], "tube": {"radius": 0.1}}})
+    again = _round_trip(tmp_path, s)
+    assert again.name == 'clover "5" é' and again.effects.contact.cutoffs == \
+        ((14.0, 0.004), (8.0, 0.04))
+
+
+def test_round_trip_vortex_pair_and_shapes(tmp_path):
+    helix = {"shape": "helix", "periodic": True, "radius": 0.3}
+    s = scene_from_dict({
+        "model": "vortex", "time": {"dt": 0.00125}, "effects": {"interaction": "kmd"},
+        "filament": [{**helix, "center": [-0.5, 0, 0], "circulation": 1.0},
+                     {**helix, "center": [0.5, 0, 0], "circulation": -1.0},
+                     {"shape": "fourier", "x": [0, 1, 0, 0.1, 0], "y": [0, 0, 1], "z": [1]},
+                     {"shape": "points", "points": [[1, 0, 0], [0, 1, 0], [-1, 0, 0],
+                                                    [0, -1, 0.5], [1, 0, 0]]},
+                     {"shape": "trefoil", "scale": 0.5}, {"shape": "helix", "turns": 3}]})
+    assert s.filaments[0].params["pitch"] == 2 * math.pi and s.filaments[0].periodic
+    assert len(s.filaments[3].params["points"]) == 4          # the closing point is dropped
+    assert s.filaments[5].params["major_radius"] == 3.0
+    _round_trip(tmp_path, s)
+
+
+def test_round_trip_curvature_flow_with_file_shape(tmp_path):
+    (tmp_path / "curves").mkdir()
+    (tmp_path / "curves" / "c.vtp").write_text("<?xml version='1.0'?>")
+    s = load_scene(write(tmp_path, '[time]\nformulation = "cartesian"\ngauge = "lambda3"\n'
+                                   '[[filament]]\nshape = "file"\npath = "curves/c.vtp"\n'))
+    assert s.scheme == "rk4" and s.gauge == "lambda3"
+    assert s.filaments[0].params["path"] == str((tmp_path / "curves" / "c.vtp").resolve())
+    sub = tmp_path / "elsewhere"
+    sub.mkdir()
+    _round_trip(sub, s)                                       # the resolved path still works
