@@ -22,6 +22,7 @@ from typing import NoReturn
 
 import numpy as np
 
+from . import timesteppers as _timesteppers
 from .errors import SceneError
 from .shapes import closed_polyline
 
@@ -34,7 +35,7 @@ __all__ = ["Scene", "FilamentSpec", "Physics", "Contact", "Effects", "Output", "
            "scene_from_dict", "parse_overrides", "reference", "default_scheme", "to_toml"]
 
 MODELS = ("curvature_flow", "kirchhoff", "vortex")
-SCHEMES = ("sbdf1", "sbdf2", "sbdf3", "sbdf4", "cnlf", "rk4")
+SCHEMES = tuple(_timesteppers.SCHEMES)          # the registry: sbdf1..4, cnab2, mcnab2, cnlf, rk4
 FORMULATIONS = ("k1k2w", "ktau", "cartesian")
 FORMATS = ("pvd", "h5", "vtkhdf")
 RELTOL = 1e-9            # dt must divide output.every to this relative tolerance
@@ -432,7 +433,8 @@ def _check_time(d: dict, raw: dict, ctx: _Ctx) -> None:
                  f"{model!r}); allowed: 'k1k2w'")
     if scheme == "rk4" and form != "cartesian":
         ctx.fail("time.scheme", scheme, f"is explicit, for formulation 'cartesian' only "
-                 f"(formulation is {form!r}); allowed: 'sbdf1'..'sbdf4', 'cnlf'")
+                 f"(formulation is {form!r}); allowed: "
+                 f"{', '.join(repr(x) for x in SCHEMES if x != 'rk4')}")
     if form == "cartesian" and scheme != "rk4":
         ctx.fail("time.scheme", scheme, "formulation 'cartesian' needs scheme 'rk4'")
     if "gauge" in raw.get("time", {}) and model != "curvature_flow":
