@@ -150,8 +150,9 @@ class Simulation:
                 nxt = (self.step // self.steps_per_frame + 1) * self.steps_per_frame
                 try:
                     self._advance(min(nxt, self.total_steps), bar)
-                except RunEnded as end:
+                except RunEnded as end:          # the state that ended the run is valid
                     self.message = str(end)
+                    yield self.frame()
                     return
                 if bar is not None:
                     bar.set_postfix_str(f"t={self.time:.4g}/{self.scene.end:g}", refresh=False)
@@ -244,6 +245,6 @@ def run(scene, out: str | Path, resume: bool = False, progress: bool | None = No
             writer.write(frame)
             written += 1
             index = round(frame.time / scene.output.every)
-            if index % frames_per_ckpt == 0 or sim.step >= sim.total_steps:
+            if index % frames_per_ckpt == 0 or sim.step >= sim.total_steps or sim.message:
                 save_checkpoint(sim, ckpt, frame.time)
     return RunResult(out, written, sim.step - steps0, sim.time, sim.wall_time, sim.message)

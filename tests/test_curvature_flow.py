@@ -81,6 +81,7 @@ def test_extinction_stops_cleanly():
     sim, frames = run_frames(scene)
     assert "extinction at t ~ 0.5" in sim.message
     assert 0.45 <= frames[-1].time < 0.5
+    assert frames[-1].diagnostics["closure_error"] < 3e-3       # the last state is accurate
     assert frames[-1].diagnostics["length"][0] < 2 * np.pi * 0.33
 
 

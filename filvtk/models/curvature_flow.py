@@ -158,7 +158,9 @@ class CurvatureFlow:
         if length <= 0.0:
             raise UnstableRun(t, f"length L = {length:.3g} <= 0")
         radius = length / TWO_PI
-        if dt / radius**2 > 0.25:
+        # kappa^2 dt must stay small for the explicit kappa^3 term, also at the next check
+        # (8 steps on, r^2 falls by 2 dt per step): stop while the state is still accurate
+        if radius**2 - 16.0 * dt < 20.0 * dt:
             raise RunEnded(t, f"the curve has shrunk to a point (L = {length:.3g}); "
                               f"extinction at t ~ {t + radius**2 / 2:.4g}")
         if kmax > 1e3 * max(self.kappa_max0, 1.0 / radius):

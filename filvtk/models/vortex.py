@@ -1,0 +1,317 @@
+"""Vortex filaments in the kappa1-kappa2-omega-L frame (MATH section 6).
+
+Each filament j (closed, or z-periodic with X(alpha + 2 pi) = X(alpha) + P z) moves with
+
+    X_t = Gamma_loc,j kappa B + v_j,        kappa B = T x T_s = kappa1 V - kappa2 U,
+
+where the local term is taken implicitly and v_j (the interaction, :mod:`filvtk.effects`) is
+explicit: ``effects.interaction = "none"`` gives pure LIA (Gamma_loc = Gamma, v = 0), ``"kmd"``
+LIA plus the same-alpha 2-D interaction of MATH 6.2, ``"biot_savart"`` the full desingularized
+Biot-Savart law split as in MATH 6.4 (Gamma_loc = (Gamma/4pi) ln(l_c/delta)).
+
+Frame equations (MATH 2).  Normal velocity q = u1 + i u2 = i Gamma_loc psi + v_perp with
+v_perp = v.U + i v.V (the tangential part of v only re-parametrizes the curve and is dropped);
+equal-arclength tangential velocity W, W(0) = 0, so s_alpha = L/2pi and d/ds = (2pi/L) d/dalpha:
+
+    rho = Re(conj(psi) v_perp),  W = (L/2pi) d_a^{-1}[rho - <rho>],  L_t = -L <rho>,
+    lambda = L_t / L,  c = q_s + i w q + W psi.
+
+Uniform-omega gauge (omega = w(t) constant in s): the frame spin theta about T is chosen to keep
+omega uniform,
+
+    G = Im(conj(psi) c) = Im(conj(psi)(q_s + i w q)),  theta = -(L/2pi) d_a^{-1}[G - <G>],
+    w_t = <rho> w + <G>,
+
+and then psi_t = (d_s + i w) c - lambda psi - i theta psi, i.e.
+
+    psi_t = i Gamma_loc (d_s + i w)^2 psi                                 [implicit]
+          + (d_s + i w)^2 v_perp + rho psi + W (psi_s + i w psi) - i theta psi   [explicit]
+
+The implicit symbol i Gamma_loc (-((2pi/L) k + w)^2) is exactly Fourier-diagonal (covariant
+form) and purely imaginary: dispersive, which is why the default scheme is CNLF (2.110) and
+SBDF3/SBDF4 warn (MATH 6.3).  With v = 0: W = 0, theta = -(Gamma/2)(|psi|^2 - |psi(0)|^2)
+(the Hasimoto gauge, MATH 6.1) and L, w are constant.
+
+Interacting filaments can collapse (the kmd pair does near t = 0.78): :meth:`check` ends the
+run cleanly (RunEnded) when their separation falls below RESOLVED_SEPARATION grid spacings, or
+when, at its current rate of approach, it would within CHECK_HORIZON steps reach the point
+where the explicit interaction's strain exceeds 1/dt.
+
+State (one packed complex vector): Fourier coefficients of psi of all filaments (one (nf, N)
+block, so every transform is one batched FFT), w (nf), L (nf), base frames (nf x 9) and base
+points (nf x 3).  The base frame obeys T_t = a U + b V, U_t = -a T, V_t = -b T with
+a + i b = c(0) (theta(0) = 0) and the base point X_t(0) = q(0) (W(0) = 0).
+"""
+
+from __future__ import annotations
+
+import warnings
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from ..curve import curve_frame, reconstruct, uniform_twist_gauge
+from ..effects.interaction import build_interaction
+from ..errors import RunEnded
+from ..spectral import Grid, fft, ifft
+from ..timesteppers import get_scheme, imaginary_axis_unstable_band
+from .base import (
+    TWO_PI,
+    Layout,
+    check_finite,
+    filament_fields,
+    frame_rate,
+    orthonormalize,
+    point_rate,
+)
+
+__all__ = ["VortexFilaments", "DispersiveSchemeWarning", "RESOLVED_SEPARATION", "CHECK_HORIZON"]
+
+#: the run ends when two filaments come closer than this many grid spacings, ...
+RESOLVED_SEPARATION = 3.0
+#: ... or when, extrapolating the separation's current rate of approach over this many steps
+#: (the stepping between two checks), the interaction strain s |Gamma| / d^2 would exceed 1/dt
+#: (the explicit, leapfrog limit)
+CHECK_HORIZON = 8
+
+
+class DispersiveSchemeWarning(UserWarning):
+    """The chosen scheme is unstable on part of the imaginary axis (MATH 6.3)."""
+
+
+def warn_if_dispersive_unstable(scheme: str) -> None:
+    """Warn (one line) when ``scheme`` amplifies purely dispersive modes (SBDF3, SBDF4)."""
+    band = imaginary_axis_unstable_band(get_scheme(scheme))
+    if band is None or not np.isfinite(band[1]):
+        return
+    warnings.warn(f"time.scheme = {scheme!r} is unstable for the dispersive vortex term: its "
+                  f"implicit part amplifies modes with 0 < dt |sigma| < {band[1]:.3g} on the "
+                  f"imaginary axis (MATH 6.3), so it needs a small dt; use 'cnlf' (default) or "
+                  f"'sbdf2'", DispersiveSchemeWarning, stacklevel=2)
+
+
+@dataclass
+class _Kinematics:
+    """One evaluation of the right-hand side (grid values, arrays (nf, N))."""
+
+    psi: np.ndarray
+    psi_s: np.ndarray
+    q: np.ndarray          # normal velocity u1 + i u2
+    w_tan: np.ndarray      # tangential velocity W
+    c: np.ndarray          # q_s + i w q + W psi
+    theta: np.ndarray
+    rho: np.ndarray        # Re(conj(psi) v_perp)
+    g: np.ndarray          # Im(conj(psi) c)
+    vhat: np.ndarray | None   # Fourier coefficients of v_perp (None without interaction)
+    X: list | None         # reconstructed curves and frames (None without interaction)
+
+
+class VortexFilaments:
+    """Vortex filaments: LIA self-induction (implicit) plus an optional interaction.
+
+    Parameters
+    ----------
+    scene : the scene (``filament[i].circulation``, ``effects.interaction``,
+        ``physics.core_size``, ``time.scheme``)
+    curves : the initial curves at equal arclength (:func:`filvtk.shapes.initial_curve`), all
+        with the same number of points
+    """
+
+    name = "vortex"
+
+    def __init__(self, scene, curves):
+        warn_if_dispersive_unstable(scene.scheme)
+        self.nf = nf = len(curves)
+        self.n = n = curves[0].X.shape[0]
+        self.grid = g = Grid(n)
+        self.closed = tuple(bool(c.closed) for c in curves)
+        self.shifts = [None if c.closed else np.asarray(c.shift, dtype=float) for c in curves]
+        self.circulation = np.array([f.circulation for f in scene.filaments], dtype=float)
+        self.interaction = build_interaction(scene, curves)
+        self.local_circulation = (self.circulation if self.interaction is None
+                                  else np.asarray(self.interaction.local_circulation))
+        self.layout = lay = Layout(psi=nf * n, omega=nf, L=nf, frame=9 * nf, X0=3 * nf)
+        self.u0 = self._pack_initial(curves)
+        self._psi, self._om, self._L = lay["psi"], lay["omega"], lay["L"]
+        self._frame, self._x0 = lay["frame"], lay["X0"]
+        self._d = np.stack([np.ones(n), 1j * g.k_odd])              # value and d/dalpha
+        self._sigma = np.zeros(lay.size, dtype=complex)
+        self._f = np.zeros(lay.size, dtype=complex)
+        self._last: tuple | None = None
+
+    def _pack_initial(self, curves) -> np.ndarray:
+        lay = self.layout
+        u = np.zeros(lay.size, dtype=complex)
+        psi = u[lay["psi"]].reshape(self.nf, self.n)
+        for j, (c, shift) in enumerate(zip(curves, self.shifts, strict=True)):
+            cf = curve_frame(c.X, shift=shift)
+            psi_j, wbar, _ = uniform_twist_gauge(cf.psi, cf.omega, cf.L)   # chi(0) = 0
+            psi[j] = fft(psi_j)
+            u[lay["omega"].start + j] = wbar
+            u[lay["L"].start + j] = cf.L
+            u[lay["frame"].start + 9 * j:lay["frame"].start + 9 * (j + 1)] = cf.frame[0].ravel()
+            u[lay["X0"].start + 3 * j:lay["X0"].start + 3 * (j + 1)] = cf.X0
+        return u
+
+    def initial_state(self) -> np.ndarray:
+        return self.u0.copy()
+
+    # --- unpacking -----------------------------------------------------------------------------
+    def unpack(self, u: np.ndarray):
+        """(L (nf,), psi Fourier coefficients (nf, N), w (nf,), base frames (nf, 3, 3),
+        base points (nf, 3))."""
+        return (u[self._L].real, u[self._psi].reshape(self.nf, self.n), u[self._om].real,
+                u[self._frame].real.reshape(self.nf, 3, 3), u[self._x0].real.reshape(self.nf, 3))
+
+    def curves(self, u: np.ndarray, psi: np.ndarray | None = None):
+        """Reconstructions (X, frames) of every filament from the state."""
+        length, phat, w, frames, x0 = self.unpack(u)
+        psi = ifft(phat) if psi is None else psi
+        return [reconstruct(length[j], psi[j], w[j], orthonormalize(frames[j]), x0[j],
+                            shift=self.shifts[j]) for j in range(self.nf)]
+
+    # --- the split u_t = f(u) + sigma(u) u ---------------------------------------------------
+    def symbol(self, t: float, u: np.ndarray) -> np.ndarray:
+        """i Gamma_loc (-((2pi/L) k + w)^2) on each filament's psi block, 0 elsewhere."""
+        scale = TWO_PI / u[self._L].real
+        w = u[self._om].real
+        sigma = self._sigma.copy()
+        sigma[self._psi] = ((-1j * self.local_circulation)[:, None]
+                            * (scale[:, None] * self.grid.k + w[:, None]) ** 2).ravel()
+        return sigma
+
+    def kinematics(self, u: np.ndarray) -> _Kinematics:
+        """Normal and tangential velocity, c, theta and the interaction at state u."""
+        length, phat, w, _, _ = self.unpack(u)
+        scale = (TWO_PI / length)[:, None]
+        wc = w[:, None]
+        both = ifft(phat[None] * self._d[:, None, :])
+        psi, psi_s = both[0], scale * both[1]
+        gamma = 1j * self.local_circulation[:, None]
+        cq = gamma * (psi_s + 1j * wc * psi)                       # (d_s + i w)(i Gamma psi)
+        q = gamma * psi
+        vhat = rec = None
+        if self.interaction is not None:
+            rec = self.curves(u, psi)
+            vp = self._normal_interaction(rec, psi, length)
+            q = q + vp
+            vhat = fft(vp)
+            cq = cq + ifft(vhat * (1j * (scale * self.grid.k_odd + wc)))
+            rho = psi.real * vp.real + psi.imag * vp.imag
+        else:
+            rho = np.zeros(psi.shape)
+        g = psi.real * cq.imag - psi.imag * cq.real                 # Im(conj(psi) c)
+        hat = fft(rho + 1j * g)
+        anti = ifft(hat * self.grid._inv_ik) * (length / TWO_PI)[:, None]
+        anti -= anti[:, :1]
+        w_tan, theta = anti.real, -anti.imag
+        kin = _Kinematics(psi, psi_s, q, w_tan, cq + w_tan * psi, theta, rho, g, vhat, rec)
+        self._last = (u.copy(), kin)                    # check() reuses it for the same state
+        return kin
+
+    def _normal_interaction(self, rec, psi, length) -> np.ndarray:
+        """v_perp = v.U + i v.V of the explicit interaction velocity v, (nf, N)."""
+        X = np.stack([r.X for r in rec])
+        frames = np.stack([r.frame for r in rec])                  # (nf, N, 3, 3)
+        T, U, V = frames[:, :, 0], frames[:, :, 1], frames[:, :, 2]
+        kappa_b = psi.real[..., None] * V - psi.imag[..., None] * U
+        v = self.interaction.velocity(X, T, kappa_b, length)
+        return np.einsum("jnc,jnc->jn", v, U) + 1j * np.einsum("jnc,jnc->jn", v, V)
+
+    def explicit(self, t: float, u: np.ndarray) -> np.ndarray:
+        kin = self.kinematics(u)
+        length, _, w, frames, _ = self.unpack(u)
+        n = self.n
+        wc = w[:, None]
+        grid_terms = (kin.rho * kin.psi + kin.w_tan * (kin.psi_s + 1j * wc * kin.psi)
+                      - 1j * kin.theta * kin.psi)
+        fpsi = fft(grid_terms)
+        if kin.vhat is not None:
+            scale = (TWO_PI / length)[:, None]
+            fpsi -= (scale * self.grid.k + wc) ** 2 * kin.vhat       # (d_s + i w)^2 v_perp
+        mean_rho = kin.rho.sum(axis=1) / n
+        f = self._f.copy()
+        f[self._psi] = fpsi.ravel()
+        f[self._L] = -length * mean_rho
+        f[self._om] = mean_rho * w + kin.g.sum(axis=1) / n
+        for j in range(self.nf):                                     # W(0) = theta(0) = 0
+            fr = slice(self._frame.start + 9 * j, self._frame.start + 9 * (j + 1))
+            f[fr] = frame_rate(frames[j], kin.c[j, 0], 0.0).ravel()
+            x0 = slice(self._x0.start + 3 * j, self._x0.start + 3 * (j + 1))
+            f[x0] = point_rate(frames[j], kin.q[j, 0], 0.0)
+        return f
+
+    # --- output and guards ---------------------------------------------------------------------
+    def fields(self, t: float, u: np.ndarray):
+        """Point arrays, closedness and diagnostics of every filament at time t."""
+        kin = self.kinematics(u)
+        length, _, w, frames, x0 = self.unpack(u)
+        fils, closure = [], []
+        for j in range(self.nf):
+            fil = filament_fields(self.grid, length[j], kin.psi[j], w[j], frames[j], x0[j],
+                                  kin.q[j], kin.w_tan[j], shift=self.shifts[j])
+            fil.pop("_frame")
+            closure.append(float(fil.pop("_closure")))
+            fils.append(fil)
+        diag = {"length": [float(x) for x in length],
+                "max_curvature": [float(f["curvature"].max()) for f in fils],
+                "total_twist": [float(x) for x in length * w / TWO_PI],
+                "closure_error": max(closure)}
+        if self.nf > 1:
+            diag["min_separation"] = self.min_separation([f["X"] for f in fils])
+        return fils, self.closed, diag
+
+    def min_separation(self, X: list) -> float:
+        """Smallest distance between points of two different filaments (and their images)."""
+        return self._closest_pair(X)[0]
+
+    def _closest_pair(self, X: list):
+        """(distance, filament a, point i, filament b, point j, image shift of b)."""
+        best = (np.inf, 0, 0, 1, 0, np.zeros(3))
+        for a in range(self.nf):
+            for b in range(a + 1, self.nf):
+                shifts = [np.zeros(3)]
+                if self.shifts[b] is not None:
+                    shifts = [-self.shifts[b], shifts[0], self.shifts[b]]
+                Y = np.concatenate([X[b] + sh for sh in shifts])
+                dist, idx = cKDTree(Y).query(X[a], k=1)
+                i = int(np.argmin(dist))
+                if dist[i] < best[0]:
+                    j, m = idx[i] % self.n, idx[i] // self.n
+                    best = (float(dist[i]), a, i, b, int(j), shifts[m])
+        return best
+
+    def _node_velocity(self, kin: _Kinematics, a: int, i: int) -> np.ndarray:
+        frame = kin.X[a].frame[i]
+        q = kin.q[a, i]
+        return q.real * frame[1] + q.imag * frame[2] + kin.w_tan[a, i] * frame[0]
+
+    def check(self, t: float, u: np.ndarray, dt: float) -> None:
+        """Raise UnstableRun on non-finite values; end the run cleanly (RunEnded) when two
+        interacting filaments come closer than the grid and the time step resolve.
+
+        Grid: the separation d must stay above RESOLVED_SEPARATION grid spacings.  Time step:
+        with the current rate of approach, d^2 after CHECK_HORIZON more steps must keep the
+        interaction strain s |Gamma| / d^2 below 1/dt.
+        """
+        check_finite(t, u, self.layout)
+        if self.nf < 2 or self.interaction is None:
+            return
+        last = self._last
+        kin = last[1] if last is not None and np.array_equal(last[0], u) else self.kinematics(u)
+        d, a, i, b, j, image = self._closest_pair([r.X for r in kin.X])
+        spacing = float(np.max(u[self._L].real)) / self.n
+        if d < RESOLVED_SEPARATION * spacing:
+            raise RunEnded(t, f"the filaments collapsed: their minimum separation {d:.3g} is "
+                              f"below {RESOLVED_SEPARATION:g} grid spacings (spacing "
+                              f"{spacing:.3g}), the least N = {self.n} resolves")
+        r = kin.X[a].X[i] - kin.X[b].X[j] - image
+        rate = 2.0 * float(r @ (self._node_velocity(kin, a, i) - self._node_velocity(kin, b, j)))
+        ahead = d * d + CHECK_HORIZON * dt * min(rate, 0.0)
+        strain = self.interaction.pair_strain * float(np.max(np.abs(self.circulation)))
+        if ahead < strain * dt:
+            raise RunEnded(t, f"the filaments collapsed: their minimum separation {d:.3g} "
+                              f"shrinks too fast for dt = {dt:g} (within {CHECK_HORIZON} steps "
+                              f"the strain {self.interaction.pair_strain:.3g} |Gamma| / d^2 "
+                              f"would exceed 1/dt)")
