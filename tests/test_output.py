@@ -8,6 +8,7 @@ R(t) = sqrt(R0^2 - 2 t), with its exact curvature, tangent and velocity -X/R^2, 
 from __future__ import annotations
 
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -26,13 +27,16 @@ from filvtk.output import OutputWriter, read_run
 from filvtk.output import atomic as atomic_module
 from filvtk.output.atomic import atomic_path, atomic_write_text
 from filvtk.output.diagnostics import DiagnosticsWriter, read_diagnostics_csv
+from filvtk.output.mesh import Cells, PolyMesh
 from filvtk.output.vtk_series import (
     centerline_polydata,
+    mesh_from_polydata,
     read_pvd,
     transport_normals,
     tube_polydata,
     write_vtp,
 )
+from filvtk.output.vtp import write_mesh
 
 N = 64
 R0 = 1.0
@@ -141,10 +145,10 @@ def test_tube_surrounds_the_circle_at_the_radius_and_carries_the_arrays():
     assert tube.n_points == (N + 1) * sides                   # one ring per cell point id
     assert tube.GetNumberOfStrips() == sides                   # closed: no caps
     x, y, z = tube.points.T
-    off_torus = np.abs(np.hypot(np.hypot(x, y) - r, z) - radius).reshape(N + 1, sides)
-    assert off_torus[1:-1].max() < 1e-12                       # each ring on the torus ...
-    assert off_torus.max() < radius * (np.pi / N) ** 2         # ... but the seam's, tilted by
-    #                                                            half a segment: a tiny crack
+    off_torus = np.abs(np.hypot(np.hypot(x, y) - r, z) - radius)
+    assert off_torus.max() < 1e-12                              # every ring on the torus
+    rings = tube.points.reshape(N + 1, sides, 3)
+    assert np.array_equal(rings[-1], rings[0])                  # the seam closes: no crack
     for name in (*POINT_ARRAYS, "filament_id"):
         assert name in tube.point_data and len(tube.point_data[name]) == tube.n_points
     assert np.allclose(tube.point_data["curvature"], 1 / r)
@@ -161,6 +165,63 @@ def test_tube_caps_open_filaments_only():
     helix_pts = tube.points[ids == 1]
     axis_dist = np.hypot(helix_pts[:, 0], helix_pts[:, 1])
     assert HELIX_R - 0.05 - 1e-9 <= axis_dist.min() and axis_dist.max() <= HELIX_R + 0.05 + 1e-9
+
+
+def _triangles(poly) -> np.ndarray:
+    """The triangles of a PolyData's strips, (T, 3) point ids wound as the strips are."""
+    strips = poly.GetStrips()
+    offsets = vtk_to_numpy(strips.GetOffsetsArray())
+    ids = vtk_to_numpy(strips.GetConnectivityArray())
+    tris = []
+    for a, b in zip(offsets[:-1], offsets[1:], strict=True):
+        v = ids[a:b]
+        for j in range(len(v) - 2):       # every other triangle of a strip is reversed
+            tris.append((v[j], v[j + 1], v[j + 2]) if j % 2 == 0 else (v[j + 1], v[j], v[j + 2]))
+    return np.array(tris)
+
+
+def test_tube_is_a_closed_outward_surface_enclosing_cross_section_times_length():
+    """Divergence theorem on the triangulated tubes: the enclosed volume is the polygon's area
+    times the centerline's length (Pappus), positive (faces point outwards), for the seamed
+    torus around the circle and for the capped open helix; and TubeNormals are the outward unit
+    normals that the faces' winding agrees with."""
+    frame = make_frame(0.1)
+    radius, sides = 0.05, 12
+    tube = tube_polydata(centerline_polydata(frame), frame, radius, sides)
+    pts, normals = tube.points, tube.point_data["TubeNormals"]
+    assert normals.dtype == np.float32 and np.allclose(np.linalg.norm(normals, axis=1), 1)
+    tris = _triangles(tube)
+    p0, p1, p2 = (pts[tris[:, k]] for k in range(3))
+    face = np.cross(p1 - p0, p2 - p0)
+    assert (np.einsum("ij,ij->i", face, normals[tris].mean(axis=1)) > 0).all()
+    area = 0.5 * sides * radius**2 * np.sin(2 * np.pi / sides)
+    r = np.sqrt(R0**2 - 0.2)
+    lengths = (2 * np.pi * r, 2 * np.pi * np.hypot(HELIX_R, HELIX_C) * (N - 1) / N)
+    fid = tube.point_data["filament_id"][tris[:, 0]]
+    for i, length in enumerate(lengths):
+        mine = fid == i
+        volume = np.einsum("ij,ij->i", p0[mine], np.cross(p1[mine], p2[mine])).sum() / 6
+        assert volume == pytest.approx(area * length, rel=5e-3)
+    on_circle = tube.point_data["filament_id"] == 0       # the torus: normals point radially
+    x, y, z = pts[on_circle].T
+    rho = np.hypot(x, y)
+    radial = np.stack([x - r * x / rho, y - r * y / rho, z], axis=1) / radius
+    assert np.abs(normals[on_circle] - radial).max() < 1e-6
+
+
+def test_tube_caps_face_along_the_tangent_at_the_ends():
+    frame = make_frame(0.0, with_helix=True)
+    sides = 8
+    tube = tube_polydata(centerline_polydata(frame), frame, 0.05, sides)
+    strips = tube.GetStrips()
+    offsets = vtk_to_numpy(strips.GetOffsetsArray())
+    ids = vtk_to_numpy(strips.GetConnectivityArray())
+    caps = [ids[a:b] for a, b in zip(offsets[:-1], offsets[1:], strict=True) if b - a == sides]
+    assert len(caps) == 2
+    tangent = tube.point_data["tangent"]
+    for cap, sign in zip(caps, (-1, 1), strict=True):       # start cap -t, end cap +t
+        dots = np.einsum("ij,ij->i", tube.point_data["TubeNormals"][cap], tangent[cap])
+        assert (sign * dots > 0.99).all()
 
 
 def test_transport_normals_twist_at_minus_torsion_against_frenet():
@@ -231,6 +292,46 @@ def test_folder_opens_in_pyvista_and_vtk_with_all_arrays(tmp_path):
     assert not list(tmp_path.rglob("*.tmp"))
 
 
+def test_vtp_files_read_back_exactly_in_vtk(tmp_path):
+    """The hand-written VTK XML: every array type, both cell kinds, field data and the active
+    attributes come back bit for bit through vtkXMLPolyDataReader (and pyvista)."""
+    points = np.random.default_rng(1).random((5, 3))
+    mesh = PolyMesh(points, lines=Cells(np.array([0, 1, 2]), np.array([0, 3])),
+                    strips=Cells(np.array([1, 2, 3, 4, 0, 2, 4]), np.array([0, 4, 7])),
+                    point_data={"curvature": np.linspace(0, 1, 5), "flag": np.arange(5) % 2 == 0,
+                                "filament_id": np.arange(5, dtype=np.int32),
+                                "TubeNormals": np.ones((5, 3), np.float32) / np.sqrt(3)},
+                    field_data={"TimeValue": np.array([0.25]), "length": np.array([1.0, 2.0])},
+                    scalars="curvature", normals="TubeNormals")
+    path = tmp_path / "m.vtp"
+    write_mesh(mesh, path)
+    assert b'header_type="UInt64"' in path.read_bytes()[:200]
+    reader = vtkXMLPolyDataReader()
+    reader.SetFileName(str(path))
+    reader.Update()
+    back = mesh_from_polydata(reader.GetOutput())
+    assert np.array_equal(back.points, points)
+    for kind in ("lines", "strips"):
+        for part in ("connectivity", "offsets"):
+            assert np.array_equal(getattr(getattr(back, kind), part),
+                                  getattr(getattr(mesh, kind), part))
+    assert back.point_data.keys() == mesh.point_data.keys()
+    for name, array in mesh.point_data.items():
+        expected = array.astype(np.uint8) if array.dtype == bool else array
+        assert back.point_data[name].dtype == expected.dtype
+        assert np.array_equal(back.point_data[name], expected)
+    for name, array in mesh.field_data.items():
+        assert np.array_equal(back.field_data[name], array)
+    assert (back.scalars, back.normals) == ("curvature", "TubeNormals")
+    again = pv.read(path)
+    assert again.n_lines == 1 and again.GetNumberOfStrips() == 2
+    frame = make_frame(0.1)             # a centerline read from disk makes the same tube
+    write_vtp(centerline_polydata(frame), tmp_path / "c.vtp")
+    from_disk = tube_polydata(pv.read(tmp_path / "c.vtp"), frame, 0.05, 8)
+    assert np.array_equal(from_disk.points, tube_polydata(centerline_polydata(frame), frame,
+                                                          0.05, 8).points)
+
+
 def test_state_h5_round_trips_the_frames(tmp_path):
     frames = write_run(tmp_path, version="9.9.9")
     with h5py.File(tmp_path / "state.h5", "r") as h5:
@@ -272,6 +373,31 @@ def test_diagnostics_plot_is_throttled(tmp_path):
     assert (tmp_path / "diagnostics.png").exists()
 
 
+def test_csv_rows_are_appended_and_a_half_written_row_is_not_read(tmp_path):
+    diag = DiagnosticsWriter(tmp_path, plot_interval=3600)
+    diag.write(make_frame(0.0))
+    inode = os.stat(tmp_path / "diagnostics.csv").st_ino
+    diag.write(make_frame(0.05))
+    assert os.stat(tmp_path / "diagnostics.csv").st_ino == inode       # appended in place
+    with open(tmp_path / "diagnostics.csv", "a") as fh:                # a row being written
+        fh.write("0.1,6.1")
+    assert read_diagnostics_csv(tmp_path / "diagnostics.csv")["time"].tolist() == [0.0, 0.05]
+    diag.close()
+
+
+def test_a_diagnostic_appearing_later_gets_a_column_nan_before(tmp_path):
+    diag = DiagnosticsWriter(tmp_path, plot_interval=3600)
+    diag.write(make_frame(0.0))
+    late = make_frame(0.05)
+    late.diagnostics["link"] = 1.0
+    diag.write(late)
+    diag.write(late.__class__(0.1, 100, late.filaments, late.closed, late.diagnostics))
+    diag.close()
+    table = read_diagnostics_csv(tmp_path / "diagnostics.csv")
+    assert list(table)[-1] == "link" and table["time"].tolist() == [0.0, 0.05, 0.1]
+    assert np.isnan(table["link"][0]) and table["link"][1:].tolist() == [1.0, 1.0]
+
+
 def test_vtkhdf_series_reads_back_per_step(tmp_path):
     from vtkmodules.vtkIOHDF import vtkHDFReader
 
@@ -305,10 +431,11 @@ def test_failed_rename_keeps_the_previous_vtp_readable(tmp_path, monkeypatch):
     target = tmp_path / "c.vtp"
     write_vtp(centerline_polydata(frame0), target)
 
-    def broken_replace(src, dst):
+    def broken_rename(src, dst):
         raise OSError(28, "No space left on device")
 
-    monkeypatch.setattr(atomic_module.os, "replace", broken_replace)
+    monkeypatch.setattr(atomic_module.os, "replace", broken_rename)
+    monkeypatch.setattr(atomic_module, "_swap", broken_rename)      # the no-fsync fast path
     with pytest.raises(OSError):
         write_vtp(centerline_polydata(frame1), target)
     monkeypatch.undo()
@@ -316,15 +443,52 @@ def test_failed_rename_keeps_the_previous_vtp_readable(tmp_path, monkeypatch):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["c.vtp"]
 
 
-def test_a_vtk_write_error_raises(tmp_path):
-    from vtkmodules.vtkCommonCore import vtkObject
+def test_a_write_error_raises_and_names_the_file(tmp_path):
+    target = tmp_path / "gone" / "c.vtp"
+    with pytest.raises(FileNotFoundError, match=f"could not write {re.escape(str(target))}"):
+        write_vtp(centerline_polydata(make_frame(0.0)), target)
+    assert list(tmp_path.iterdir()) == []
 
-    vtkObject.GlobalWarningDisplayOff()                 # VTK would print the error as well
-    try:
-        with pytest.raises(OSError, match="VTK could not write"):
-            write_vtp(centerline_polydata(make_frame(0.0)), tmp_path / "gone" / "c.vtp")
-    finally:
-        vtkObject.GlobalWarningDisplayOn()
+
+def test_replacing_a_file_leaves_an_open_reader_the_old_one(tmp_path):
+    """The fast (no fsync) replacement swaps in a new file: a reader that opened the old one
+    reads it whole, a new reader gets the new one, and no temporary file is left."""
+    target = tmp_path / "series.pvd"
+    atomic_write_text(target, "old" * 1000, fsync=False)
+    with open(target) as early:
+        atomic_write_text(target, "new", fsync=False)
+        assert early.read() == "old" * 1000
+    assert target.read_text() == "new"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["series.pvd"]
+
+
+def test_frames_are_not_fsynced_but_state_and_csv_are_at_close(tmp_path, monkeypatch):
+    calls = []
+    real_fsync = os.fsync
+    monkeypatch.setattr(os, "fsync", lambda fd: calls.append(fd) or real_fsync(fd))
+    out = OutputWriter(tmp_path / "fast", SCENE)
+    calls.clear()
+    for t in TIMES:
+        out.write(make_frame(t))
+    assert calls == []                                   # rename is atomic without it
+    out.close()
+    assert len(calls) == 2                               # state.h5 and diagnostics.csv
+    calls.clear()
+    with OutputWriter(tmp_path / "durable", SCENE, fsync=True) as out:
+        out.write(make_frame(0.0))
+        assert len(calls) >= 4                           # both .vtp and both .pvd
+
+
+def test_a_killed_writers_temporary_files_are_removed(tmp_path):
+    write_run(tmp_path)
+    stale = [tmp_path / "tube" / ".tube_000005.vtp.99.ab12cd34.tmp",
+             tmp_path / ".centerline.pvd.99.ab12cd34.tmp",
+             tmp_path / ".diagnostics.csv.99.ab12cd34.tmp"]
+    for path in stale:
+        path.write_bytes(b"half a fr")
+    OutputWriter(tmp_path, SCENE, resume_time=0.2).close()
+    assert not any(path.exists() for path in stale)
+    assert read_run(tmp_path).times.tolist() == TIMES
 
 
 # --------------------------------------------------------------------------- resume, errors

@@ -2,15 +2,22 @@
 
 - ``DIR/scene.toml``: the resolved scene, at start;
 - ``DIR/centerline.pvd`` + ``centerline/``, ``DIR/tube.pvd`` + ``tube/``: format "pvd"
-  (:mod:`.vtk_series`);
+  (meshes built with numpy in :mod:`.mesh`, files written by :mod:`.vtp`; :mod:`.vtkmesh`
+  and :mod:`.vtk_series` turn the meshes into ``vtkPolyData`` / ``pyvista.PolyData``);
 - ``DIR/state.h5``: format "h5" (:mod:`.h5`);
 - ``DIR/centerline.vtkhdf``, ``DIR/tube.vtkhdf``: format "vtkhdf", built at close from the
-  ``.vtp`` series (which this format therefore writes too);
+  ``.vtp`` series (which this format therefore writes too; :mod:`.vtkhdf`);
 - ``DIR/diagnostics.csv``, ``DIR/diagnostics.png``: always (:mod:`.diagnostics`).
 
 Per frame the files are written in the order centerline, tube, ``state.h5``, csv: once a row is
-in ``diagnostics.csv`` every other file holds that frame.  Every file but ``state.h5`` is
-replaced atomically; ``state.h5`` is flushed after each frame.
+in ``diagnostics.csv`` every other file holds that frame.  The ``.vtp``, ``.pvd`` and ``.png``
+files are replaced atomically, ``state.h5`` is flushed after each frame and the csv gets its row
+appended in one write: a run killed at any moment leaves a readable folder.  Nothing is fsynced
+per frame (that protects only against a crash of the whole machine, and cost more than the rest
+of the write); ``state.h5`` and the csv are fsynced at close, and ``fsync=True`` restores a
+per-file fsync.  Per frame the writer costs about 2 ms for one 256-node filament (16 sides),
+linear in the number of nodes; writing goes through no VTK object (VTK and pyvista are imported
+only for the "vtkhdf" format).
 """
 
 from __future__ import annotations
@@ -27,8 +34,8 @@ from .atomic import atomic_path, atomic_write_bytes, atomic_write_text
 
 __all__ = [
     "FORMATS", "OutputWriter", "RunData", "read_run", "centerline_polydata", "tube_polydata",
-    "PVDWriter", "StateWriter", "DiagnosticsWriter", "atomic_path", "atomic_write_bytes",
-    "atomic_write_text",
+    "PolyMesh", "centerline_mesh", "tube_mesh", "write_mesh", "PVDWriter", "StateWriter",
+    "DiagnosticsWriter", "atomic_path", "atomic_write_bytes", "atomic_write_text",
 ]
 
 #: the values allowed in ``output.formats``
@@ -37,7 +44,8 @@ FORMATS = ("pvd", "h5", "vtkhdf")
 # Re-exports load their module (VTK, pyvista, h5py) on first use, so that importing
 # ``filvtk.output.atomic`` (e.g. for checkpoints) stays as light as the numerical core.
 _LAZY = {"RunData": "reader", "read_run": "reader", "centerline_polydata": "vtk_series",
-         "tube_polydata": "vtk_series", "PVDWriter": "vtk_series", "StateWriter": "h5",
+         "tube_polydata": "vtk_series", "PolyMesh": "mesh", "centerline_mesh": "mesh",
+         "tube_mesh": "mesh", "write_mesh": "vtp", "PVDWriter": "vtp", "StateWriter": "h5",
          "DiagnosticsWriter": "diagnostics"}
 
 
@@ -62,6 +70,9 @@ class OutputWriter:
         the folder with time <= resume_time (+1e-9) are kept, the later ones dropped (``.pvd``
         entries and their files, ``state.h5`` rows, csv rows), and new frames are appended.
         None (a new run) drops every frame a previous run left in the folder.
+    fsync : also fsync every ``.vtp`` and ``.pvd`` before its rename (durable against power
+        loss frame by frame; costs 0.3 to 5 ms per file).  ``state.h5`` and the csv are fsynced
+        at close either way.
 
     Raises
     ------
@@ -79,7 +90,7 @@ class OutputWriter:
     def __init__(self, out_dir: str | os.PathLike, scene_text: str,
                  formats: Sequence[str] = ("pvd", "h5"), tube_radius: float = 0.07,
                  tube_sides: int = 16, version: str = "0.1.0",
-                 resume_time: float | None = None):
+                 resume_time: float | None = None, fsync: bool = False):
         unknown = [f for f in formats if f not in FORMATS]
         if unknown:
             raise SceneError(f"unknown output format {unknown[0]!r}; allowed: "
@@ -91,6 +102,7 @@ class OutputWriter:
         self.formats = tuple(formats)
         self.scene_text, self.version = scene_text, version
         self.tube_radius, self.tube_sides = tube_radius, tube_sides
+        self.fsync = fsync
         try:
             self.dir.mkdir(parents=True, exist_ok=True)
             atomic_write_text(self.dir / "scene.toml", scene_text)
@@ -106,19 +118,20 @@ class OutputWriter:
         self._closed = False
 
     def _setup_series(self, resume_time: float | None) -> None:
-        from .h5 import VTKHDFWriter
-        from .vtk_series import VTPSeries
+        from .vtp import VTPSeries
 
         wanted = "pvd" in self.formats or "vtkhdf" in self.formats
         self.centerline = self.tube = None
         for name in ("centerline", "tube"):
             if wanted or (self.dir / f"{name}.pvd").exists():    # truncate stale ones too
-                series = VTPSeries(self.dir, name, resume_time)
+                series = VTPSeries(self.dir, name, resume_time, self.fsync)
                 setattr(self, name, series if wanted else None)
         self.vtkhdf = []
         for name in ("centerline", "tube"):
             path = self.dir / f"{name}.vtkhdf"
             if "vtkhdf" in self.formats:
+                from .vtkhdf import VTKHDFWriter
+
                 self.vtkhdf.append(VTKHDFWriter(path, getattr(self, name)))
             elif resume_time is None:
                 path.unlink(missing_ok=True)
@@ -137,20 +150,22 @@ class OutputWriter:
     def write(self, frame: Frame) -> bool:
         """Write one frame to every format; return False (and write nothing) for a frame whose
         time is not after the last one written (a resumed run re-emitting its start frame)."""
-        from .h5 import StateWriter, state_fields
-        from .vtk_series import TIME_TOL, centerline_polydata, tube_polydata
+        from .mesh import centerline_mesh, tube_mesh
+        from .vtp import TIME_TOL
 
         if self._closed:
             raise RuntimeError("OutputWriter.write after close()")
         if frame.time <= self.last_time + TIME_TOL:
             return False
         if self.centerline is not None:
-            poly = centerline_polydata(frame)
-            self.centerline.write(poly, frame.time)
-            self.tube.write(tube_polydata(poly, frame, self.tube_radius, self.tube_sides),
+            center = centerline_mesh(frame)
+            self.centerline.write(center, frame.time)
+            self.tube.write(tube_mesh(center, frame, self.tube_radius, self.tube_sides),
                             frame.time)
         if "h5" in self.formats:
             if self.state is None:
+                from .h5 import StateWriter, state_fields
+
                 self.state = StateWriter(self.dir / "state.h5", self.scene_text, self.version,
                                          len(frame.filaments), len(frame.filaments[0]["X"]),
                                          state_fields(frame), append=self._state_append)
@@ -161,7 +176,8 @@ class OutputWriter:
         return True
 
     def close(self) -> None:
-        """Close ``state.h5``, write ``diagnostics.png`` and the VTKHDF files (idempotent)."""
+        """Close (and fsync) ``state.h5`` and the csv, write ``diagnostics.png`` and the VTKHDF
+        files (idempotent)."""
         if self._closed:
             return
         self._closed = True

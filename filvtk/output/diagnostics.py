@@ -2,12 +2,16 @@
 
 The csv header is ``time`` followed by every diagnostic of the frames, a per-filament list
 ``length`` becoming ``length_0, length_1, ...``.  Values are written with ``repr`` (they read
-back bit for bit).  The file is rewritten atomically after each frame, so a reader never sees a
-half row.  A diagnostic that appears only in later frames gets a new column, empty (NaN) before.
+back bit for bit).  The file is written atomically once (header and the rows kept on resume),
+then each frame appends its row with one ``write`` and a flush; :func:`read_diagnostics_csv`
+ignores a last line without its newline, so a reader never sees a half row.  A diagnostic that
+appears only in later frames gets a new column, empty (NaN) before: the file is then rewritten
+atomically once more.  At close the file is fsynced.
 
-The plot is drawn with matplotlib's object API on the Agg canvas (no pyplot, nothing at import
-time), written atomically at close and at most every ``plot_interval`` seconds of wall time
-during the run.
+The plot is drawn with matplotlib's object API on the Agg canvas (no pyplot, nothing global,
+nothing at import time), written atomically at close and at most every ``plot_interval``
+seconds of wall time during the run.  It costs about 25 ms per panel (matplotlib's tick
+artists; a constrained layout doubled it), plus matplotlib's import (0.3 s) the first time.
 """
 
 from __future__ import annotations
@@ -23,7 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from ..frame import Frame
-from .atomic import atomic_write_bytes, atomic_write_text
+from .atomic import atomic_write_bytes, atomic_write_text, fsync_path, remove_temp_files
 
 __all__ = ["DiagnosticsWriter", "read_diagnostics_csv", "flatten_diagnostics", "plot_diagnostics"]
 
@@ -44,10 +48,12 @@ def flatten_diagnostics(frame: Frame) -> dict[str, float]:
 def read_diagnostics_csv(path: str | os.PathLike) -> dict[str, np.ndarray]:
     """The columns of a ``diagnostics.csv`` as float64 arrays, in header order.
 
-    Empty cells read as NaN; an empty file (or only a header) gives empty arrays.
+    Empty cells read as NaN; an empty file (or only a header) gives empty arrays.  A last line
+    without its newline (a row being appended right now) is ignored.
     """
     with open(path, newline="") as fh:
-        rows = list(csv.reader(fh))
+        text = fh.read()
+    rows = list(csv.reader(text[:text.rfind("\n") + 1].splitlines()))
     if not rows:
         return {}
     header, body = rows[0], [r for r in rows[1:] if r]
@@ -76,17 +82,24 @@ def plot_diagnostics(table: dict[str, np.ndarray], dpi: int = 90) -> bytes | Non
         return None
     ncols = min(3, len(panels))
     nrows = -(-len(panels) // ncols)
-    fig = Figure(figsize=(3.3 * ncols, 2.5 * nrows), dpi=dpi, layout="constrained")
+    width, height = 3.3 * ncols, 2.3 * nrows
+    fig = Figure(figsize=(width, height), dpi=dpi)
     FigureCanvasAgg(fig)
+    fig.subplots_adjust(left=0.6 / width, right=1 - 0.15 / width, bottom=0.45 / height,
+                        top=1 - 0.3 / height, wspace=0.35, hspace=0.55)
+    time = table["time"]
     for k, (name, cols) in enumerate(panels.items()):
         ax = fig.add_subplot(nrows, ncols, k + 1)
         for col in cols:
             label = f"filament {col.rsplit('_', 1)[1]}" if col != name else None
-            ax.plot(table["time"], table[col], marker="." if len(table["time"]) < 30 else None,
-                    label=label)
-        ax.set_title(name.replace("_", " "))
-        ax.set_xlabel("time")
-        ax.set_ylabel(name)
+            ax.plot(time, table[col], marker="." if len(time) < 30 else None, label=label)
+        ax.set_title(name.replace("_", " "), loc="left", y=1.0)   # fixed: no layout pass
+        offset = ax.yaxis.get_offset_text()              # "1e-8 + 1" goes top right instead
+        offset.set_x(1.0)
+        offset.set_horizontalalignment("right")
+        if k + ncols >= len(panels):                     # the lowest panel of its column
+            ax.set_xlabel("time")
+        ax.locator_params(nbins=4)                       # tick artists are the cost: few
         ax.grid(alpha=0.3)
         if len(cols) > 1:
             ax.legend(fontsize="x-small")
@@ -96,7 +109,7 @@ def plot_diagnostics(table: dict[str, np.ndarray], dpi: int = 90) -> bytes | Non
 
 
 class DiagnosticsWriter:
-    """Write ``diagnostics.csv`` after every frame and ``diagnostics.png`` now and then.
+    """Append to ``diagnostics.csv`` after every frame, write ``diagnostics.png`` now and then.
 
     Parameters
     ----------
@@ -113,39 +126,42 @@ class DiagnosticsWriter:
         self.plot_interval = plot_interval
         self.columns: list[str] = ["time"]
         self.rows: list[dict[str, float]] = []
-        self._lines: list[str] = []
+        self._csv = None
+        for name in (self.csv_path.name, self.png_path.name):
+            remove_temp_files(out_dir, name)            # left by a killed run
         if resume_time is not None and self.csv_path.exists():
             table = read_diagnostics_csv(self.csv_path)
             if table:
                 keep = table["time"] <= resume_time + _TOL
                 self.columns = list(table)
                 self.rows = [{c: float(table[c][i]) for c in table} for i in np.flatnonzero(keep)]
-                self._render_lines()
         elif resume_time is None:
             self.png_path.unlink(missing_ok=True)       # a fresh run: no stale plot
-        self._write_csv()
+        self._rewrite()
         self._last_plot = _time.monotonic()
 
     def _format(self, row: dict[str, float]) -> str:
         return ",".join(repr(row[c]) if c in row else "" for c in self.columns) + "\n"
 
-    def _render_lines(self) -> None:
-        self._lines = [self._format(row) for row in self.rows]
-
-    def _write_csv(self) -> None:
-        atomic_write_text(self.csv_path, ",".join(self.columns) + "\n" + "".join(self._lines))
+    def _rewrite(self) -> None:
+        """Replace the csv (header and every row) atomically and reopen it for appending."""
+        if self._csv is not None:
+            self._csv.close()
+        atomic_write_text(self.csv_path, ",".join(self.columns) + "\n"
+                          + "".join(self._format(row) for row in self.rows), fsync=False)
+        self._csv = open(self.csv_path, "a", encoding="utf-8", newline="")
 
     def write(self, frame: Frame) -> None:
-        """Append the frame's row, rewrite the csv, and replot if the interval has passed."""
+        """Append the frame's row to the csv, and replot if the interval has passed."""
         row = flatten_diagnostics(frame)
         self.rows.append(row)
         new = [c for c in row if c not in self.columns]
         if new:
             self.columns += new
-            self._render_lines()
+            self._rewrite()
         else:
-            self._lines.append(self._format(row))
-        self._write_csv()
+            self._csv.write(self._format(row))
+            self._csv.flush()
         if _time.monotonic() - self._last_plot >= self.plot_interval:
             self.plot()
 
@@ -159,8 +175,12 @@ class DiagnosticsWriter:
         if self.rows:
             png = plot_diagnostics(self.table())
             if png is not None:
-                atomic_write_bytes(self.png_path, png)
+                atomic_write_bytes(self.png_path, png, fsync=False)
 
     def close(self) -> None:
-        """Write the final plot."""
-        self.plot()
+        """Close (and fsync) the csv and write the final plot (idempotent)."""
+        if self._csv is not None:
+            self._csv.close()
+            self._csv = None
+            fsync_path(self.csv_path)
+            self.plot()

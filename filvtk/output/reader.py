@@ -1,7 +1,8 @@
 """Read an output folder back: for ``filvtk info``, the renderer and the dashboard.
 
-Safe while a run is still writing the folder: every file read here is replaced atomically, and
-the frame list is cut to the frames that the csv (written last for each frame) already holds.
+Safe while a run is still writing the folder: every file read here is replaced atomically, but
+the csv, which gets whole rows appended (a last line without its newline is ignored), and the
+frame list is cut to the frames that the csv (written last for each frame) already holds.
 """
 
 from __future__ import annotations

@@ -1,0 +1,221 @@
+"""``.vtp`` files, ``.pvd`` collections and the per-frame ``.vtp`` series (INTERFACE section 3).
+
+A :class:`~filvtk.output.mesh.PolyMesh` is written as VTK XML PolyData (``version="1.0"``,
+``header_type="UInt64"``) with raw, uncompressed appended data: the XML header is a few hundred
+bytes of text, each array is an 8-byte length followed by the array's own bytes, written
+straight from numpy without copying.  VTK, pyvista and ParaView 5.11 read these files (the
+tests check all three).  Measured here for one 256-node filament and 16 sides: about 0.1 ms to
+format a file and 0.3 ms to write the tube's, against 0.6 ms (centerline) and 1.3 ms (tube) for
+``vtkXMLPolyDataWriter`` with LZ4.  The files are bigger than LZ4's (tube 594 kB against 206 kB,
+centerline 34 kB against 24 kB): Python has no fast LZ4 without a new dependency (VTK's
+compressor takes a Python sequence from Python: 10 ms), and zlib level 1 costs about 7 ms a tube.
+
+Every file is replaced atomically (temporary name, rename), by default without fsync: a run
+killed at any moment leaves whole files (see :mod:`.atomic`).  Only numpy is imported.
+"""
+
+from __future__ import annotations
+
+import functools
+import os
+import re
+import struct
+import xml.etree.ElementTree as ET
+from pathlib import Path
+from xml.sax.saxutils import quoteattr
+
+import numpy as np
+
+from .atomic import atomic_write_bytes, atomic_write_text, remove_temp_files
+from .mesh import Cells, PolyMesh
+
+__all__ = ["TIME_TOL", "vtp_chunks", "write_mesh", "read_pvd", "PVDWriter", "VTPSeries"]
+
+#: tolerance on simulated times when frames are matched or truncated
+TIME_TOL = 1e-9
+
+_VTK_TYPES = {"f8": "Float64", "f4": "Float32", "i8": "Int64", "i4": "Int32", "i2": "Int16",
+              "i1": "Int8", "u8": "UInt64", "u4": "UInt32", "u2": "UInt16", "u1": "UInt8"}
+
+
+@functools.lru_cache(maxsize=256)
+def _quoted(name: str) -> str:
+    """``name`` as an XML attribute value, quotes included (the same names come every frame)."""
+    return quoteattr(name)
+
+
+class _Appended:
+    """The appended-data blocks of a file and the ``<DataArray>`` elements that point to them."""
+
+    def __init__(self) -> None:
+        self.chunks: list[bytes | memoryview] = []
+        self.offset = 0
+
+    def array(self, name: str, values: np.ndarray, indent: str, tuples: bool = False) -> str:
+        """Queue ``values``; return its ``<DataArray>`` element (one line)."""
+        a = np.asarray(values)
+        if a.dtype == np.bool_:
+            a = a.astype(np.uint8)
+        a = np.ascontiguousarray(a, dtype=a.dtype.newbyteorder("<"))
+        vtk_type = _VTK_TYPES.get(a.dtype.str[1:])
+        if vtk_type is None:
+            raise TypeError(f"array {name!r}: no VTK type for dtype {a.dtype}")
+        comps = int(np.prod(a.shape[1:], dtype=int)) if a.ndim > 1 else 1
+        extra = f' NumberOfComponents="{comps}"' if comps != 1 else ""
+        if tuples:
+            extra += f' NumberOfTuples="{len(a)}"'
+        element = (f'{indent}<DataArray type="{vtk_type}" Name={_quoted(name)}{extra} '
+                   f'format="appended" offset="{self.offset}"/>\n')
+        self.chunks += [struct.pack("<Q", a.nbytes), a.reshape(-1).view(np.uint8).data]
+        self.offset += 8 + a.nbytes
+        return element
+
+    def cells(self, tag: str, cells: Cells | None) -> str:
+        if cells is None or not len(cells):
+            return ""
+        indent = "        "
+        return (f"      <{tag}>\n" + self.array("connectivity", cells.connectivity, indent)
+                + self.array("offsets", cells.offsets[1:], indent) + f"      </{tag}>\n")
+
+
+def vtp_chunks(mesh: PolyMesh) -> list[bytes | memoryview]:
+    """The bytes of a ``.vtp`` file holding ``mesh``, as a list of chunks to write in order."""
+    data = _Appended()
+    fields = "".join(data.array(name, a, "      ", tuples=True)
+                     for name, a in mesh.field_data.items())
+    active = "".join(f" {kind}={_quoted(name)}" for kind, name in
+                     (("Scalars", mesh.scalars), ("Normals", mesh.normals)) if name)
+    point_data = "".join(data.array(name, a, "        ") for name, a in mesh.point_data.items())
+    points = data.array("Points", np.asarray(mesh.points, dtype=np.float64), "        ")
+    lines, strips = (data.cells(tag, c) for tag, c in (("Lines", mesh.lines),
+                                                       ("Strips", mesh.strips)))
+    n_lines, n_strips = (len(c) if c is not None else 0 for c in (mesh.lines, mesh.strips))
+    head = ('<?xml version="1.0"?>\n'
+            '<VTKFile type="PolyData" version="1.0" byte_order="LittleEndian" '
+            'header_type="UInt64">\n  <PolyData>\n'
+            + (f"    <FieldData>\n{fields}    </FieldData>\n" if fields else "")
+            + f'    <Piece NumberOfPoints="{len(mesh.points)}" NumberOfVerts="0" '
+            f'NumberOfLines="{n_lines}" NumberOfStrips="{n_strips}" NumberOfPolys="0">\n'
+            f"      <PointData{active}>\n{point_data}      </PointData>\n"
+            f"      <Points>\n{points}      </Points>\n{lines}{strips}"
+            '    </Piece>\n  </PolyData>\n  <AppendedData encoding="raw">\n   _')
+    return [head.encode(), *data.chunks, b"\n  </AppendedData>\n</VTKFile>\n"]
+
+
+def write_mesh(mesh: PolyMesh, path: str | os.PathLike, fsync: bool = False) -> None:
+    """Write ``mesh`` to ``path`` as a ``.vtp`` file, atomically (see :mod:`.atomic`).
+
+    Raises
+    ------
+    OSError
+        when the file cannot be written (disk full, folder gone); ``path`` is then unchanged.
+    """
+    try:
+        atomic_write_bytes(path, vtp_chunks(mesh), fsync)
+    except OSError as err:
+        raise OSError(err.errno, f"could not write {path}: {err.strerror or err}") from err
+
+
+# --------------------------------------------------------------------------- collections
+def read_pvd(path: str | os.PathLike) -> list[tuple[float, str]]:
+    """The ``(timestep, file)`` entries of a ``.pvd`` collection, in file order.
+
+    ``file`` is as written (relative to the ``.pvd``'s folder).
+    """
+    root = ET.parse(path).getroot()
+    return [(float(ds.get("timestep", "0")), ds.get("file", ""))
+            for ds in root.iter("DataSet")]
+
+
+class PVDWriter:
+    """A ``.pvd`` time collection, rewritten atomically each time an entry is appended.
+
+    Parameters
+    ----------
+    path : the ``.pvd`` file
+    entries : ``(time, file)`` entries to start from (e.g. those kept on resume); ``file``
+        relative to the ``.pvd``'s folder
+    fsync : flush each rewrite to stable storage (see :mod:`.atomic`)
+    """
+
+    def __init__(self, path: str | os.PathLike, entries: list[tuple[float, str]] = (),
+                 fsync: bool = False):
+        self.path = Path(path)
+        self.fsync = fsync
+        self.entries: list[tuple[float, str]] = []
+        self._lines: list[str] = []
+        for time, file in entries:
+            self._add(time, file)
+
+    def _add(self, time: float, file: str) -> None:
+        self.entries.append((float(time), file))
+        self._lines.append(f'    <DataSet timestep="{float(time)!r}" part="0" '
+                           f"file={quoteattr(file)}/>\n")
+
+    def append(self, time: float, file: str) -> None:
+        """Add the entry ``<DataSet timestep="time" part="0" file="file"/>`` and rewrite."""
+        self._add(time, file)
+        self.write()
+
+    def write(self) -> None:
+        """Rewrite the ``.pvd`` atomically with the current entries."""
+        atomic_write_text(self.path, '<?xml version="1.0"?>\n'
+                          '<VTKFile type="Collection" version="0.1" byte_order="LittleEndian">\n'
+                          "  <Collection>\n" + "".join(self._lines) + "  </Collection>\n"
+                          "</VTKFile>\n", fsync=self.fsync)
+
+
+class VTPSeries:
+    """``DIR/name.pvd`` plus ``DIR/name/name_NNNNNN.vtp`` (NNNNNN = frame index).
+
+    An existing series in the folder is taken over: its frames with time <= ``resume_time``
+    (+1e-9) are kept (none when ``resume_time`` is None, a fresh run), the ``.pvd`` is rewritten
+    with them, the other frames' files are deleted, and numbering continues after the kept ones.
+
+    Parameters
+    ----------
+    out_dir : the output folder
+    name : ``"centerline"`` or ``"tube"``
+    resume_time : simulated time to resume from; None starts a new series
+    fsync : flush every file to stable storage before its rename (see :mod:`.atomic`)
+    """
+
+    def __init__(self, out_dir: str | os.PathLike, name: str,
+                 resume_time: float | None = None, fsync: bool = False):
+        self.dir = Path(out_dir)
+        self.name = name
+        self.fsync = fsync
+        folder = self.dir / name
+        folder.mkdir(parents=True, exist_ok=True)
+        pvd = self.dir / f"{name}.pvd"
+        old = read_pvd(pvd) if pvd.exists() else []
+        limit = -np.inf if resume_time is None else resume_time + TIME_TOL
+        kept = [e for e in old if e[0] <= limit]
+        self.pvd = PVDWriter(pvd, kept, fsync)
+        self.pvd.write()                # the collection first, then the files it no longer names
+        kept_files = {file for _, file in kept}
+        for _, file in old:
+            path = (self.dir / file).resolve()
+            if file not in kept_files and path.parent == folder.resolve():   # only our files
+                path.unlink(missing_ok=True)
+        self.index = 1 + max((_frame_index(f) for _, f in kept), default=-1)
+        remove_temp_files(folder, f"{name}_*.vtp")      # left by a killed run
+        remove_temp_files(self.dir, f"{name}.pvd")
+
+    def write(self, mesh: PolyMesh, time: float) -> Path:
+        """Write the next frame's file and append it to the ``.pvd``; return the file's path."""
+        rel = f"{self.name}/{self.name}_{self.index:06d}.vtp"
+        write_mesh(mesh, self.dir / rel, self.fsync)
+        self.pvd.append(time, rel)
+        self.index += 1
+        return self.dir / rel
+
+    @property
+    def entries(self) -> list[tuple[float, str]]:
+        """The ``(time, file)`` entries written so far (files relative to the output folder)."""
+        return list(self.pvd.entries)
+
+
+def _frame_index(file: str) -> int:
+    match = re.search(r"_(\d+)\.vtp$", file)
+    return int(match.group(1)) if match else -1
