@@ -226,6 +226,7 @@ def test_killed_while_writing_leaves_readable_files(tmp_path):
 
     scene = write_scene(tmp_path / "w.toml", LONG.replace("dt = 0.0001", "dt = 0.0005")
                         .replace("end = 3.0", "end = 50.0").replace("every = 0.02", "every = 0.001")
+                        .replace('shape = "trefoil"', 'shape = "trefoil"\nscale = 3.0')
                         .replace("checkpoint_every = 0.04", "checkpoint_every = 0.01"))
     out = tmp_path / "o"
     rng = np.random.default_rng(7)
