@@ -28,8 +28,11 @@ class UnstableRun(RuntimeError):
 
 
 class RunEnded(Exception):
-    """The physics ended the run early (e.g. the curve shrank to a point): a clean stop, exit 0."""
+    """The physics ended the run early (e.g. the curve shrank to a point): a clean stop, exit 0.
 
-    def __init__(self, time: float, message: str):
-        self.time = time
+    ``state_valid``: whether the state at ``time`` is accurate enough to be written as a frame.
+    """
+
+    def __init__(self, time: float, message: str, state_valid: bool = True):
+        self.time, self.state_valid = time, state_valid
         super().__init__(f"t = {time:.6g}: {message}")

@@ -17,9 +17,8 @@ import numpy as np
 
 from .errors import RunEnded, SceneError
 from .frame import Frame
+from .models.base import CHECK_EVERY
 from .timesteppers import Stepper
-
-CHECK_EVERY = 8          # steps between full stability checks (every frame is checked too)
 
 
 def build_model(scene):
@@ -27,6 +26,8 @@ def build_model(scene):
     from .shapes import initial_curve
 
     curves = [initial_curve(spec, scene.points, scene.path) for spec in scene.filaments]
+    for i, curve in enumerate(curves):
+        check_resolved(scene, i, curve)
     if scene.model == "curvature_flow":
         if scene.formulation == "ktau":
             from .models.baselines import KappaTau
@@ -48,6 +49,26 @@ def build_model(scene):
 
         return VortexFilaments(scene, curves)
     raise SceneError("unknown model", scene.path, "model", scene.model)
+
+
+RESOLVED_CLOSURE = 1e-2   # largest closure error of the initial reconstruction we accept
+
+
+def check_resolved(scene, index: int, curve) -> None:
+    """Refuse an initial curve that N points do not resolve (e.g. a rough, noisy polyline).
+
+    The test: rebuild the curve from its own kappa1, kappa2, omega (MATH 4.1) and measure how
+    far the frame misses closing; a resolved curve closes to round-off.
+    """
+    from .curve import curve_frame, reconstruct
+
+    shift = None if curve.closed else curve.shift
+    cf = curve_frame(curve.X, shift=shift)
+    closure = reconstruct(cf.L, cf.psi, cf.omega, cf.frame[0], cf.X0, shift=shift).closure
+    if not closure < RESOLVED_CLOSURE:
+        raise SceneError(f"filament {index} is not resolved by {scene.points} points (its "
+                         f"reconstruction misses closing by {closure:.2g}); increase grid.points "
+                         "or give a smoother curve", scene.path, "grid.points", scene.points)
 
 
 def _scene_key(scene) -> str:
@@ -121,7 +142,9 @@ class Simulation:
     def _advance(self, target: int, bar) -> None:
         stepper, model, dt = self.stepper, self.model, self.dt
         while stepper.nsteps < target:
-            n = min(CHECK_EVERY, target - stepper.nsteps)
+            every = model.check_interval(stepper.u, dt) if hasattr(model, "check_interval") \
+                else CHECK_EVERY
+            n = min(every, target - stepper.nsteps)
             with np.errstate(all="ignore"):          # a blow-up is reported by check()
                 for _ in range(n):
                     stepper.step()
@@ -150,9 +173,10 @@ class Simulation:
                 nxt = (self.step // self.steps_per_frame + 1) * self.steps_per_frame
                 try:
                     self._advance(min(nxt, self.total_steps), bar)
-                except RunEnded as end:          # the state that ended the run is valid
+                except RunEnded as end:
                     self.message = str(end)
-                    yield self.frame()
+                    if end.state_valid:
+                        yield self.frame()
                     return
                 if bar is not None:
                     bar.set_postfix_str(f"t={self.time:.4g}/{self.scene.end:g}", refresh=False)

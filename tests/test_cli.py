@@ -267,3 +267,17 @@ def test_scene_from_user_vtp_curve_runs(tmp_path):
     assert length[0] == pytest.approx(np.sum(np.linalg.norm(np.roll(pts, -1, 0) - pts, axis=1)),
                                       rel=2e-3)
     assert np.all(np.diff(length) < 0)
+
+
+def test_rough_user_curve_is_rejected_clearly(tmp_path):
+    """A noisy polyline that the grid cannot resolve is refused, not silently smoothed."""
+    rng = np.random.default_rng(0)
+    a = np.linspace(0, 2 * np.pi, 300, endpoint=False)
+    pts = np.stack([np.cos(a), np.sin(a), 0 * a], axis=1) + 0.02 * rng.standard_normal((300, 3))
+    rows = ", ".join(f"[{x:.6f}, {y:.6f}, {z:.6f}]" for x, y, z in pts)
+    scene = write_scene(tmp_path / "rough.toml", SHORT.replace(
+        'shape = "thesis_curve"', f'shape = "points"\npoints = [{rows}]'))
+    res = filvtk("run", scene, "--out", tmp_path / "o", "--quiet")
+    assert res.returncode == 2 and "Traceback" not in res.stderr
+    line = res.stderr.strip()
+    assert "\n" not in line and "grid.points" in line and "not resolved" in line

@@ -13,6 +13,7 @@ from ..curve import reconstruct
 from ..errors import UnstableRun
 
 TWO_PI = 2.0 * np.pi
+CHECK_EVERY = 8          # steps between full stability checks (models may ask for fewer)
 
 
 class Layout:

@@ -25,6 +25,7 @@ from ..curve import curve_frame, uniform_twist_gauge
 from ..errors import RunEnded, UnstableRun
 from ..spectral import Grid, fft, ifft
 from .base import (
+    CHECK_EVERY,
     TWO_PI,
     Layout,
     check_finite,
@@ -150,19 +151,29 @@ class CurvatureFlow:
         fil.pop("_frame")
         return [fil], (True,), diag
 
+    def check_interval(self, u: np.ndarray, dt: float) -> int:
+        """Steps until the next check: every step within ~10 steps of extinction."""
+        radius2 = (u[self._iL].real / TWO_PI) ** 2
+        return 1 if radius2 < 2.0 * (CHECK_EVERY + 2) * dt else CHECK_EVERY
+
     def check(self, t: float, u: np.ndarray, dt: float) -> None:
         """Stop cleanly at extinction; raise UnstableRun when the solution blew up."""
         check_finite(t, u, self.layout)
         length = u[self._iL].real
-        kmax = float(np.max(np.abs(ifft(u[self._psi]))))
         if length <= 0.0:
-            raise UnstableRun(t, f"length L = {length:.3g} <= 0")
+            raise UnstableRun(t, f"length L = {length:.3g} <= 0", "reduce time.dt")
         radius = length / TWO_PI
-        # kappa^2 dt must stay small for the explicit kappa^3 term, also at the next check
-        # (8 steps on, r^2 falls by 2 dt per step): stop while the state is still accurate
-        if radius**2 - 16.0 * dt < 20.0 * dt:
+        if radius**2 < 4.0 * dt:          # kappa^2 dt > 1/4: two steps from extinction
             raise RunEnded(t, f"the curve has shrunk to a point (L = {length:.3g}); "
-                              f"extinction at t ~ {t + radius**2 / 2:.4g}")
+                              f"extinction at t ~ {t + radius**2 / 2:.4g}", state_valid=False)
+        kmax = float(np.max(np.abs(ifft(u[self._psi]))))
         if kmax > 1e3 * max(self.kappa_max0, 1.0 / radius):
             raise UnstableRun(t, f"curvature exploded (max kappa ~ {kmax:.3g})",
                               "reduce time.dt or increase grid.points")
+        if self.gauge == "lambda3":
+            wmax = float(np.max(np.abs(u[self._iw].real)))
+            if wmax**2 * dt > 0.12:       # MATH 3.5: the explicit -omega^2 psi, 2i omega psi_s
+                raise UnstableRun(t, f"frame twist omega grew to {wmax:.3g} (lambda3 = 0 gauge: "
+                                     f"dt omega^2 = {wmax**2 * dt:.2g})",
+                                  "the explicit twist terms need dt omega^2 < ~0.1; reduce "
+                                  "time.dt or use time.gauge = 'uniform'")

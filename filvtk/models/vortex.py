@@ -53,7 +53,7 @@ from scipy.spatial import cKDTree
 
 from ..curve import curve_frame, reconstruct, uniform_twist_gauge
 from ..effects.interaction import build_interaction
-from ..errors import RunEnded
+from ..errors import RunEnded, UnstableRun
 from ..spectral import Grid, fft, ifft
 from ..timesteppers import get_scheme, imaginary_axis_unstable_band
 from .base import (
@@ -139,6 +139,7 @@ class VortexFilaments:
         self._sigma = np.zeros(lay.size, dtype=complex)
         self._f = np.zeros(lay.size, dtype=complex)
         self._last: tuple | None = None
+        self._d0 = self.min_separation([c.X for c in curves]) if nf > 1 else np.inf
 
     def _pack_initial(self, curves) -> np.ndarray:
         lay = self.layout
@@ -300,6 +301,10 @@ class VortexFilaments:
             return
         last = self._last
         kin = last[1] if last is not None and np.array_equal(last[0], u) else self.kinematics(u)
+        if not all(np.isfinite(r.X).all() for r in kin.X):
+            raise UnstableRun(t, "non-finite filament positions",
+                              "the time step is too large for this scene, or the solution blew "
+                              "up")
         d, a, i, b, j, image = self._closest_pair([r.X for r in kin.X])
         spacing = float(np.max(u[self._L].real)) / self.n
         if d < RESOLVED_SEPARATION * spacing:
@@ -310,6 +315,10 @@ class VortexFilaments:
         rate = 2.0 * float(r @ (self._node_velocity(kin, a, i) - self._node_velocity(kin, b, j)))
         ahead = d * d + CHECK_HORIZON * dt * min(rate, 0.0)
         strain = self.interaction.pair_strain * float(np.max(np.abs(self.circulation)))
+        if ahead < strain * dt and d > 0.5 * self._d0:   # not a collapse: a blow-up
+            raise UnstableRun(t, f"the filaments approach at an unresolved rate (separation "
+                                 f"{d:.3g}, d(d^2)/dt = {rate:.3g})",
+                              "reduce time.dt or increase grid.points")
         if ahead < strain * dt:
             raise RunEnded(t, f"the filaments collapsed: their minimum separation {d:.3g} "
                               f"shrinks too fast for dt = {dt:g} (within {CHECK_HORIZON} steps "
