@@ -1,5 +1,5 @@
 # filvtk: two commands on a fresh machine.
-#   make demo   set up .venv and run the main job (clover rod + movie) into out/
+#   make demo   set up .venv and run the main job (the clover rod and its movie) into out/clover
 #   make test   set up .venv (+ Debian packages for the integration tests) and run the tests
 PYTHON ?= python3
 VENV   ?= .venv
@@ -27,7 +27,9 @@ system-deps:
 	bash scripts/system-deps.sh
 
 demo: deps-demo
-	$(VENV)/bin/filvtk run examples/thesis_curve.toml --out out/thesis_curve
+	bash scripts/system-deps.sh render
+	$(VENV)/bin/filvtk run examples/clover.toml --out out/clover
+	$(VENV)/bin/filvtk render out/clover --movie out/clover/clover.mp4 --field twist
 
 test: deps-test system-deps
 	$(PY) -m pytest

@@ -67,6 +67,34 @@ def cmd_info(args) -> int:
     return 0
 
 
+def cmd_render(args) -> int:
+    from .render import parse_size, render_movie
+
+    size = parse_size(args.size)
+    progress = False if args.quiet else (True if args.progress else None)
+    result = render_movie(args.dir, args.movie, field=args.field, size=size, fps=args.fps,
+                          png_every=args.png_every, tube=not args.centerline, progress=progress)
+    if not args.quiet:
+        stills = f", {len(result.stills)} stills in {result.stills[0].parent}" if result.stills \
+            else ""
+        print(f"{result.movie}: {result.frames} frames {size[0]}x{size[1]} in "
+              f"{result.seconds:.1f} s ({result.seconds_per_frame:.3f} s/frame){stills}",
+              file=sys.stderr)
+    return 0
+
+
+def cmd_serve(args) -> int:
+    from .app import serve
+
+    return serve(data=args.data, host=args.host, port=args.port, quick=args.quick)
+
+
+def cmd_bench(args) -> int:
+    from .bench.options import run
+
+    return run(args)
+
+
 def build_parser() -> argparse.ArgumentParser:
     from . import __version__
 
@@ -103,10 +131,68 @@ def build_parser() -> argparse.ArgumentParser:
                                    "output folder: times and diagnostics (first -> last).")
     p.add_argument("target", metavar="DIR|SCENE")
     p.set_defaults(func=cmd_info)
+
+    p = sub.add_parser(
+        "render", help="off-screen movie (and PNG stills) of an output folder",
+        description="Render every frame of the output folder DIR off-screen (EGL/OSMesa, no "
+                    "display needed) into an h264 mp4: tubes coloured by --field with one "
+                    "colour range for the whole series, a scalar bar, the simulated time, a "
+                    "camera framed on all frames.")
+    p.add_argument("dir", metavar="DIR", help="an output folder of 'filvtk run'")
+    p.add_argument("--movie", metavar="FILE.mp4",
+                   help="the movie to write (default: DIR/<scene name>.mp4)")
+    p.add_argument("--field", default="curvature",
+                   help="point array to colour by (default: curvature), e.g. twist, kappa1, "
+                        "arclength; a vector array (contact_force, velocity) by its length")
+    p.add_argument("--size", default="1280x720", metavar="WxH",
+                   help="picture size in pixels, even numbers (default: 1280x720)")
+    p.add_argument("--fps", type=float, default=24.0, help="frames per second (default: 24)")
+    p.add_argument("--png-every", type=int, default=0, metavar="K",
+                   help="also write every K-th frame as DIR/stills/<name>_NNNNNN.png "
+                        "(default: 0, none)")
+    p.add_argument("--centerline", action="store_true",
+                   help="draw the centerlines instead of the tubes")
+    p.add_argument("--quiet", action="store_true", help="no progress bar, no summary")
+    p.add_argument("--progress", action="store_true",
+                   help="show the progress bar even when stderr is not a terminal")
+    p.set_defaults(func=cmd_render)
+
+    p = sub.add_parser(
+        "serve", help="the trame dashboard (run scenes, play them, make movies)",
+        description="Serve the filvtk dashboard: pick a bundled example or an output folder "
+                    "under --data, run scenes in the background, play the frames in a "
+                    "server-rendered 3-D view (no display needed), plot the diagnostics, make "
+                    "movies. It reads and writes only inside --data.")
+    p.add_argument("--port", type=int, default=8080,
+                   help="TCP port (default: 8080; 0 picks a free one, printed at start)")
+    p.add_argument("--host", default="127.0.0.1",
+                   help="address to bind (default: 127.0.0.1, this machine only; 0.0.0.0 "
+                        "exposes the dashboard to the network)")
+    p.add_argument("--data", default="out", metavar="DIR",
+                   help="the data folder: runs are written to DIR/<scene name>, output "
+                        "folders under it are listed (default: ./out, created if missing)")
+    p.add_argument("--quick", action="store_true",
+                   help="for tests and demos: every run started from the page is cut short "
+                        "(time.end capped at 8 output intervals, grid.points at 128)")
+    p.set_defaults(func=cmd_serve)
+
+    from .bench.options import add_bench_commands
+
+    p = sub.add_parser(
+        "bench", help="benchmarks: accuracy against cost, the stability suite, performance",
+        description="Benchmarks (they take minutes; --quick for a short version): 'accuracy "
+                    "MODEL' (work-precision of every scheme), 'stability' (the hard cases, "
+                    "each with a verdict and a picture), 'performance' (time split of one "
+                    "step, speed targets). Results go to --out as JSON and PNG.")
+    add_bench_commands(p)
+    p.set_defaults(func=cmd_bench)
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
+    import warnings
+
+    warnings.formatwarning = lambda message, *args, **kw: f"filvtk: warning: {message}\n"
     parser = build_parser()
     args = parser.parse_args(argv)
     try:

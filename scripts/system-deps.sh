@@ -1,9 +1,14 @@
 #!/usr/bin/env bash
 # Install the Debian packages the integration tests need (Mesa for off-screen VTK, Xvfb for
-# ParaView screenshots, Chromium for the browser tests, ParaView itself), when running as root
-# with apt-get and they are missing. Otherwise say what is missing and how to get it.
+# ParaView screenshots, Chromium for the browser tests, ParaView itself and the numpy + scipy of
+# its Python, which the filvtk plugin runs on), when running as root with apt-get and they are
+# missing. Otherwise say what is missing and how to get it.
 set -euo pipefail
-pkgs=(libegl1 libgl1-mesa-dri libosmesa6 xvfb xauth chromium paraview python3-paraview)
+# `system-deps.sh render`: only what off-screen rendering needs (make demo).
+pkgs=(libegl1 libgl1-mesa-dri libosmesa6)
+if [ "${1:-all}" != render ]; then
+  pkgs+=(xvfb xauth chromium paraview python3-paraview python3-numpy python3-scipy)
+fi
 missing=()
 for p in "${pkgs[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")

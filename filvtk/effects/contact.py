@@ -1,0 +1,170 @@
+"""Self-contact of a rod: a repulsive force between points far apart along the rod and close in
+space (seeds 2.90 and 2.107, MATH 5.3 and 5.4a).
+
+For node pairs (i, j) whose periodic index distance exceeds ``exclude`` and whose distance
+d = |X_i - X_j| is below the cut-off, with n = (X_i - X_j) / d and ds = L / N,
+
+    g_i = sum_j F(d_ij) n_ij ds,        U = sum_{i<j} phi(d_ij) ds^2,     F = -phi',
+
+so that g = -dU/dX per unit length: the contact potential U is part of the rod's energy and
+the pair forces cancel (no net force).  Two laws (distances in grid spacings ds):
+
+- ``ramp`` (default): F = (K / ds)(d_c - d) for d < d_c, phi = (K / ds)(d_c - d)^2 / 2, with
+  K = ``stiffness`` and d_c = ``distance`` * ds.  K = 100, d_c = 10 ds hold strands at about
+  6-7 ds (the rod's diameter) and stay stable at the thesis's time step (calibration in
+  docs/rod.md);
+- ``thesis`` (2.107): F = M(d) d^(1 - p) with p = ``power`` and M piecewise constant from
+  ``cutoffs`` = [[r, M], ...] (M(d) = M_k for the smallest r_k > d, 0 beyond the largest r),
+  phi(d) = int_d^inf M(x) x^(1-p) dx.
+
+Neighbours: pairs within the cut-off are found with a k-d tree (O(N log N)) into a Verlet
+list with a skin, which is rebuilt only when some node has moved more than half the skin since
+the last build; each evaluation then costs O(number of listed pairs).  The active pairs are
+always taken in sorted order, so the result does not depend on when the list was rebuilt
+(restarts stay bitwise identical).  Imports only numpy and scipy.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+__all__ = ["ContactForce", "ContactResult", "RampLaw", "ThesisLaw", "contact_pairs",
+           "index_gap"]
+
+
+def index_gap(i: np.ndarray, j: np.ndarray, n: int) -> np.ndarray:
+    """Periodic index distance min(|i - j|, n - |i - j|) along a closed rod of n nodes."""
+    gap = np.abs(i - j)
+    return np.minimum(gap, n - gap)
+
+
+def contact_pairs(X: np.ndarray, cutoff: float, exclude: int) -> np.ndarray:
+    """Node pairs (i < j) with |X_i - X_j| <= cutoff and periodic index distance > exclude.
+
+    Returns an (M, 2) int array sorted by (i, j).  k-d tree query with the cut-off, O(N log N)
+    for a rod whose nodes are spread at equal arclength.
+    """
+    pairs = cKDTree(X).query_pairs(cutoff, output_type="ndarray")
+    if len(pairs) == 0:
+        return np.zeros((0, 2), dtype=np.intp)
+    pairs = np.sort(pairs, axis=1)
+    pairs = pairs[index_gap(pairs[:, 0], pairs[:, 1], len(X)) > exclude]
+    return pairs[np.lexsort((pairs[:, 1], pairs[:, 0]))]
+
+
+class RampLaw:
+    """Linear repulsion F = (K / ds)(d_c - d) below d_c."""
+
+    def __init__(self, stiffness: float, distance: float, ds: float):
+        self.k, self.dc, self.ds = stiffness / ds, distance, ds
+        self.cutoff = distance
+
+    def force_potential(self, d: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        gap = self.dc - d
+        return self.k * gap, 0.5 * self.k * gap * gap
+
+
+class ThesisLaw:
+    """Mollified inverse power F = M(d) d^(1 - p) (thesis 2.107, p = 10 there)."""
+
+    def __init__(self, power: float, cutoffs: list[tuple[float, float]]):
+        steps = sorted(((float(r), float(m)) for r, m in cutoffs), reverse=True)
+        self.radii = np.array([r for r, _ in steps] + [0.0])
+        self.strengths = np.array([m for _, m in steps])
+        self.p = float(power)
+        self.cutoff = float(self.radii[0])
+
+    def _tail(self, a: np.ndarray, b: float) -> np.ndarray:
+        """int_a^b x^(1-p) dx for 0 < a <= b."""
+        if self.p == 2.0:
+            return np.log(b / a)
+        e = 2.0 - self.p
+        return (b**e - a**e) / e
+
+    def force_potential(self, d: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        force = np.zeros_like(d)
+        phi = np.zeros_like(d)
+        for k, m in enumerate(self.strengths):
+            outer, inner = self.radii[k], self.radii[k + 1]
+            inside = d < outer
+            force = np.where(inside & (d >= inner), m * d ** (1.0 - self.p), force)
+            lower = np.maximum(d, inner)
+            phi += np.where(inside, m * self._tail(lower, outer), 0.0)
+        return force, phi
+
+
+@dataclass
+class ContactResult:
+    """One evaluation: ``force`` g (N, 3) per unit length, ``energy`` U, ``pairs`` active,
+    ``min_distance`` over listed pairs (inf when none is listed)."""
+
+    force: np.ndarray
+    energy: float
+    pairs: int
+    min_distance: float
+
+
+class ContactForce:
+    """The self-contact force of one closed rod of ``n`` nodes and length ``length``.
+
+    Parameters
+    ----------
+    contact : the scene's ``effects.contact`` (law, distance, stiffness, exclude, power,
+        cutoffs); distances are in grid spacings ds = length / n.
+    n, length : nodes and length of the rod.
+    skin : Verlet skin in units of the cut-off.
+    """
+
+    def __init__(self, contact, n: int, length: float, skin: float = 0.25):
+        self.n, self.ds = int(n), float(length) / n
+        if contact.law == "ramp":
+            self.law = RampLaw(contact.stiffness, contact.distance * self.ds, self.ds)
+        elif contact.law == "thesis":
+            self.law = ThesisLaw(contact.power, [(r * self.ds, m) for r, m in contact.cutoffs])
+        else:
+            raise ValueError(f"unknown contact law {contact.law!r}: allowed 'ramp', 'thesis'")
+        self.exclude = int(contact.exclude)
+        self.cutoff = self.law.cutoff
+        self.skin = skin * self.cutoff
+        empty = np.zeros(0, dtype=np.intp)
+        self._pairs = (empty, empty)
+        self._built_at: np.ndarray | None = None
+        # rebuild when some coordinate moved by more than this (Euclidean skin / 2)
+        self._trigger = 0.5 * self.skin / 3**0.5
+        self.rebuilds = 0
+
+    def candidates(self, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The Verlet list (pairs within cut-off + skin at the last build) as index arrays
+        (i, j), rebuilt when some node has moved more than half the skin since."""
+        if self._built_at is None or np.max(np.abs(X - self._built_at)) > self._trigger:
+            pairs = contact_pairs(X, self.cutoff + self.skin, self.exclude)
+            self._pairs = (np.ascontiguousarray(pairs[:, 0]), np.ascontiguousarray(pairs[:, 1]))
+            self._built_at = X.copy()
+            self.rebuilds += 1
+        return self._pairs
+
+    def evaluate(self, X: np.ndarray) -> ContactResult:
+        """Contact force per unit length g (N, 3), potential energy and statistics at X."""
+        i, j = self.candidates(X)
+        force = np.zeros((self.n, 3))
+        if len(i) == 0:
+            return ContactResult(force, 0.0, 0, np.inf)
+        diff = X.take(i, axis=0)
+        diff -= X.take(j, axis=0)
+        d2 = np.einsum("ij,ij->i", diff, diff)
+        active = np.flatnonzero(d2 < self.cutoff * self.cutoff)
+        dmin = float(np.sqrt(d2.min()))
+        if len(active) == 0:
+            return ContactResult(force, 0.0, 0, dmin)
+        d = np.sqrt(d2.take(active))
+        magnitude, phi = self.law.force_potential(d)
+        pair_force = diff.take(active, axis=0)
+        pair_force *= (magnitude * (self.ds / d))[:, None]
+        idx = np.concatenate([i.take(active), j.take(active)])
+        weights = np.concatenate([pair_force, -pair_force])
+        for c in range(3):
+            force[:, c] = np.bincount(idx, weights[:, c], minlength=self.n)
+        return ContactResult(force, float(np.sum(phi)) * self.ds**2, int(len(d)), dmin)

@@ -1,0 +1,466 @@
+"""The overdamped Kirchhoff rod in the kappa1-kappa2-omega formulation (MATH 5, thesis 2.65-2.67).
+
+Physics (material frame; D = d/ds + i omega_frame acts on normal vectors written as complex
+numbers in the frame; A, C bending and twisting moduli; eta1, eta2 translational and spin drag)::
+
+    f = -A D psi + i C omega psi                  normal force (omega: material twist)
+    eta1 q = D f + Lambda psi + g_perp            normal velocity
+    eta1 W = Lambda_s - Re(conj(psi) f) + g_T     tangential velocity
+    Lambda_ss - |psi|^2 Lambda = d_s[Re(conj(psi) f) - g_T] + Re(conj(psi)(D f + g_perp))
+    c = D q + W psi,  psi_t = D c - i theta psi,  omega_t = (C/eta2) omega_ss + Im(conj(psi) c)
+
+with the material spin lambda3 = (C/eta2) omega_s, the tension Lambda from its periodic
+boundary-value problem (inextensibility: s_alpha = L/2pi, alpha labels material points) and g
+the contact force.  Splitting (derivation and evidence in docs/rod.md):
+
+- implicit, Fourier-diagonal: psi: -(Kb^3/eta1)(A Kb - C <omega>), Kb = (2pi/L) k + omega_f
+  (the covariant -(A/eta1) D^4 with its twist-bend partner, for a frame of uniform twist
+  omega_f); omega: -(C/eta2)(2pi/L)^2 k^2 (the slow twist eigenvalue);
+- explicit: everything else (tension, contact, variable-coefficient remainders).
+
+Which frame the curvature is stored in decides whether that split is stable.  The state holds
+psi_state with, in the uniform frame (twist omega_f = <omega> - 2 pi m / L),
+
+    psi_u = e^{i eta} (psi_state + zeta B),   eta = d_s^{-1}(W omega),  zeta = d_s^{-2} omega_hi
+
+- m = round(Tw0) whole turns are removed from every gauge frame, so psi's spectrum is centred
+  on k = 0 (no aliasing of the twisted ring's e^{-i m alpha});
+- the phase gauge eta turns the frame with the twist's Fourier modes times W: C/(4A) on the
+  long waves 0 < |k| <= gauge_band (this makes the third-order coefficient uniform although the
+  material twist varies along the rod) and C/A on the short waves (their twist-bend coupling is
+  then one-way, with no stiff psi <-> omega loop);
+- the slaving shift zeta B, with B -> (i C / A^2) f relaxing over a few steps (an ODE part of
+  the state), holds the short-wave curvature response to a twist perturbation (the normal force
+  seen in the turned frame), which would otherwise be an explicitly lagged loop twist ->
+  curvature -> twist that SBDF4 cannot take at the thesis's time step.
+
+Every derivative is taken in the uniform frame, where D = d_s + i omega_f is exactly i Kb.
+State (one packed complex vector): Fourier coefficients of psi_state and of the material omega,
+B on the grid, the angle chi0 from the material to the uniform frame at alpha = 0, the base
+frame and the base point.  The length is constant.  The tension solve is warm-started from the
+last solutions (kept in :meth:`state_dict`: a restart is bitwise identical).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .. import invariants
+from ..curve import reconstruct, rotate_frame, uniform_twist_gauge
+from ..errors import UnstableRun
+from ..spectral import Grid, fft, ifft, irfft, rfft
+from ..twist import circle_material_frame, material_frame
+from .base import (
+    TWO_PI,
+    Layout,
+    check_finite,
+    filament_fields,
+    frame_rate,
+    orthonormalize,
+    point_rate,
+)
+
+
+class TensionSolver:
+    """Periodic tension problem (d_ss - V) Lambda = rhs, V = |psi|^2 >= 0, by preconditioned CG.
+
+    The SPD form (-d_ss + V) Lambda = -rhs is solved with the Fourier-diagonal preconditioner
+    (-d_ss + <V>).  The initial guess extrapolates the last two solutions linearly in time (or
+    repeats the last one), so that a time step usually needs two or three iterations.  One real
+    FFT and one (batched) inverse per iteration; the preconditioned dot product by Parseval.
+    """
+
+    #: number of earlier solutions the initial guess extrapolates from
+    DEPTH = 3
+
+    def __init__(self, grid: Grid, length: float, tol: float = 1e-9, max_iter: int = 300):
+        n = grid.n
+        self.n, self.tol2, self.max_iter = n, tol * tol, max_iter
+        ks = (TWO_PI / length) * grid.kr
+        self.ks2 = ks * ks
+        self.iks = 1j * (TWO_PI / length) * grid.kr_odd
+        self.weights = np.full(grid.kr.size, 2.0 / n)
+        self.weights[0] = 1.0 / n
+        if n % 2 == 0:
+            self.weights[-1] = 1.0 / n
+        self.history = np.zeros((self.DEPTH, n))          # the last solutions, newest first
+        self.times = np.full(self.DEPTH, np.nan)            # and their times
+        self.iterations = 0
+        self._buf = np.zeros((2, grid.kr.size), dtype=complex)
+
+    def guess(self, t: float | None) -> np.ndarray:
+        """Initial guess at time t: Lagrange extrapolation of the last solutions in time (when
+        they are at distinct earlier times, not too far back), else the last solution."""
+        ts = self.times.tolist()
+        if t is None or not all(a > b for a, b in zip(ts[:-1], ts[1:], strict=True)) \
+                or not 0.0 < t - ts[0] <= 1.5 * (ts[0] - ts[1]):
+            return self.history[0].copy()
+        weights = []
+        for i, ti in enumerate(ts):
+            w = 1.0
+            for j, tj in enumerate(ts):
+                if j != i:
+                    w *= (t - tj) / (ti - tj)
+            weights.append(w)
+        return np.asarray(weights) @ self.history
+
+    def solve(self, v: np.ndarray, rhs: np.ndarray, t: float | None = None,
+              store: bool = True) -> tuple[np.ndarray, np.ndarray]:
+        """(Lambda, Lambda_s) for the current V and rhs; ``store`` records it (time t) for the
+        next initial guess."""
+        n, ks2, w = self.n, self.ks2, self.weights
+        b = -rhs
+        minv = 1.0 / (ks2 + max(float(np.mean(v)), 1e-12))
+        x = self.guess(t)
+        xh = rfft(x)
+        r = b - irfft(ks2 * xh, n) - v * x
+        tol2 = self.tol2 * max(float(b @ b), 1e-300)
+        it = 0
+        if r @ r > tol2:
+            rh = rfft(r)
+            zh = rh * minv
+            rz = float((rh.conj() * zh).real @ w)
+            ph = zh
+            buf = self._buf
+            while True:
+                it += 1
+                buf[0] = ph
+                np.multiply(ks2, ph, out=buf[1])
+                pp = irfft(buf, n)
+                ap = pp[1] + v * pp[0]
+                alpha = rz / float(pp[0] @ ap)
+                x += alpha * pp[0]
+                xh += alpha * ph
+                r -= alpha * ap
+                if r @ r <= tol2 or it >= self.max_iter:
+                    break
+                rh = rfft(r)
+                zh = rh * minv
+                rz_new = float((rh.conj() * zh).real @ w)
+                ph = zh + (rz_new / rz) * ph
+                rz = rz_new
+        self.iterations = it
+        if store:
+            if t is not None and t == self.times[0]:
+                self.history[0] = x
+            else:
+                self.history = np.concatenate([x[None], self.history[:-1]])
+                self.times = np.concatenate([[np.nan if t is None else t], self.times[:-1]])
+        return x, irfft(self.iks * xh, n)
+
+    def state_dict(self) -> dict[str, np.ndarray]:
+        return {"tension": self.history.copy(), "tension_times": self.times.copy()}
+
+    def load_state(self, state: dict) -> None:
+        self.history = np.array(state["tension"], dtype=float).reshape(self.DEPTH, self.n)
+        self.times = np.array(state["tension_times"], dtype=float)
+
+
+class KirchhoffRod:
+    """One closed, inextensible, overdamped Kirchhoff rod (optionally with self-contact).
+
+    Parameters
+    ----------
+    scene : the validated scene (``physics``: bending A, twisting C, drag eta1, eta2;
+        ``effects.contact``; ``filaments[0].twist``)
+    curve : the initial centreline at equal arclength (``X`` (N, 3))
+    """
+
+    name = "kirchhoff"
+    #: largest dt (A/eta1) k^4 of the twist modes that turn the gauge frame with weight C/(4A)
+    GAUGE_STIFFNESS = 1.0
+    #: relaxation time of the slaving coefficient B, in time steps
+    SLAVING_STEPS = 8.0
+
+    def __init__(self, scene, curve):
+        ph = scene.physics
+        self.A, self.C = float(ph.bending), float(ph.twisting)
+        self.eta1, self.eta2 = float(ph.drag_translational), float(ph.drag_rotational)
+        spec = scene.filaments[0]
+        n = curve.X.shape[0]
+        self.grid = Grid(n)
+        mat = _initial_frame(spec, curve, scene.path)
+        self.length = mat.L
+        self.initial_twist, self.initial_writhe = mat.total_twist, mat.writhe
+        #: the gauge frames carry ``turns`` fewer turns than the material frame, so that the
+        #: spectrum of psi is centred on k = 0 (a twisted ring's psi is then constant)
+        self.turns = int(np.round(mat.total_twist))
+        self.gauge_band = self._gauge_band(scene.dt, n)
+        self._operators()
+        contact = scene.effects.contact
+        self.layout = lay = Layout(psi=n, omega=n, slaving=n, chi0=1, frame=9, X0=3)
+        self._ps, self._om, self._fr, self._x0 = lay["psi"], lay["omega"], lay["frame"], lay["X0"]
+        self._sl = lay["slaving"]
+        self._tau = self.SLAVING_STEPS * scene.dt     # relaxation time of the slaving shift
+        self._ichi, self._iw0 = lay.index("chi0"), lay["omega"].start
+        self.u0 = self._pack(mat)
+        self.exclude = int(contact.exclude)
+        self.contact = None
+        if contact.enabled:
+            from ..effects.contact import ContactForce
+
+            self.contact = ContactForce(contact, n, self.length)
+        self.last_contact = None
+        self.tension = TensionSolver(self.grid, self.length)
+        self.kappa_max0 = float(np.max(np.abs(mat.psi)))
+        self._sigma = np.zeros(lay.size, dtype=complex)
+        self._sigma[self._om] = self._sigma_omega
+
+    # --- set-up --------------------------------------------------------------------------------
+    def _gauge_band(self, dt: float, n: int) -> int:
+        """Twist modes 0 < |k| <= band turn the gauge frame with weight C/(4A), higher ones with
+        C/A: the band is the non-stiff range, dt (A/eta1) ((2pi/L) k)^4 <= GAUGE_STIFFNESS."""
+        k = (self.GAUGE_STIFFNESS * self.eta1 / (self.A * dt)) ** 0.25 * self.length / TWO_PI
+        return int(np.clip(np.floor(k), 1, n // 4))
+
+    def _operators(self) -> None:
+        g, n, ds = self.grid, self.grid.n, TWO_PI / self.length
+        self._nyq = np.ones(n)
+        if n % 2 == 0:
+            self._nyq[n // 2] = 0.0
+        self._ks = ds * g.k * self._nyq                       # wavenumbers in arclength
+        ks_odd = ds * g.k_odd
+        inv_ks = np.zeros(n)
+        inv_ks[ks_odd != 0] = 1.0 / ks_odd[ks_odd != 0]
+        wmul = np.where(np.abs(g.k) <= self.gauge_band, self.C / (4 * self.A), self.C / self.A)
+        wmul[0] = 0.0
+        wmul *= self._nyq
+        self._inv_ks, self._wi = inv_ks, wmul * inv_ks
+        # zeta = d_s^-2 of the short waves of omega (the slaving shift psi_g = psi_state + zeta B)
+        high = (np.abs(g.k) > self.gauge_band) & (self._nyq > 0)
+        self._m_zeta = np.where(high, -1.0 / np.where(high, self._ks, 1.0) ** 2, 0.0)
+        # ifft of omega_hat * rows -> omega + i omega_s, omega_ss + i eta, zeta
+        self._m_omega = np.stack([1.0 - ks_odd, -self._ks**2 + self._wi,
+                                  self._m_zeta.astype(complex)])
+        self._sigma_omega = -(self.C / self.eta2) * self._ks**2
+        self._turn_twist = self.turns * ds                     # twist of `turns` turns
+        self._k_nyq = ds * (n // 2)
+        self._filter = g.filter_symbol() * self._nyq
+        self._rev = (-np.arange(n)) % n                        # index of -k
+        self._b3 = np.zeros((3, n), dtype=complex)
+        self._b4 = np.zeros((4, n), dtype=complex)
+        self._slaving = 1j * self.C / self.A**2          # B = (i C / A^2) f (target)
+        self._iks, self._inyq = 1j * self._ks, 1j * self._nyq
+        self._m_wi = -1j * self._wi
+        self._sigma_wbar, self._sigma_cache = None, None
+        self._p3 = np.zeros((3, n), dtype=complex)
+
+    def _eta(self, omega_hat: np.ndarray) -> np.ndarray:
+        """Angle eta = d_s^{-1}(omega_g - <omega>) from the gauge frame to the uniform one."""
+        eta = ifft(-1j * self._wi * omega_hat).real
+        return eta - eta[0]
+
+    def _pack(self, mat) -> np.ndarray:
+        psi_u, _, _ = uniform_twist_gauge(mat.psi, mat.omega, mat.L)
+        psi_u = psi_u * np.exp(1j * self.turns * self.grid.alpha)
+        omega_hat = fft(mat.omega.astype(complex)) * self._nyq
+        u = np.zeros(self.layout.size, dtype=complex)
+        phase = np.exp(1j * self._eta(omega_hat))
+        ik = self._iks + (omega_hat[0].real / self.grid.n - self._turn_twist) * self._inyq
+        force = 1j * self.C * mat.omega * psi_u - self.A * ifft(fft(psi_u) * ik)
+        slaving = self._slaving * force / phase
+        zeta = ifft(omega_hat * self._m_zeta).real
+        u[self._ps] = fft(psi_u / phase - zeta * slaving) * self._nyq
+        u[self._sl] = slaving
+        u[self._om] = omega_hat
+        u[self._fr] = mat.frame0.ravel()
+        u[self._x0] = mat.X0
+        return u
+
+    def initial_state(self) -> np.ndarray:
+        return self.u0.copy()
+
+    # --- the split u_t = f(u) + sigma(u) u -----------------------------------------------------
+    def _sigma_psi(self, wbar: float) -> np.ndarray:
+        """-(Kb^3 / eta1)(A Kb - C <omega>), Kb = (2pi/L) k + frame twist (cached on <omega>)."""
+        if wbar != self._sigma_wbar:
+            kb = self._ks + (wbar - self._turn_twist)
+            sigma = kb * kb
+            sigma *= kb
+            sigma *= (self.C * wbar - self.A * kb) / self.eta1
+            if self.grid.n % 2 == 0:
+                sigma[self.grid.n // 2] = -(self.A / self.eta1) * self._k_nyq**4
+            self._sigma_cache, self._sigma_wbar = sigma, wbar
+        return self._sigma_cache
+
+    def symbol(self, t: float, u: np.ndarray) -> np.ndarray:
+        self._sigma[self._ps] = self._sigma_psi(u[self._iw0].real / self.grid.n)
+        return self._sigma
+
+    def explicit(self, t: float, u: np.ndarray) -> np.ndarray:
+        r = self._evaluate(u, t, store=True)
+        f = np.zeros(self.layout.size, dtype=complex)
+        f[self._ps] = (r.psig_t_hat - self._sigma_psi(r.wbar) * u[self._ps]) * self._filter
+        real_part = 0.5 * (r.omega_hat + r.omega_hat[self._rev].conj())   # of omega's spectrum
+        f[self._om] = (r.omega_t_hat - self._sigma_omega * real_part) * self._filter
+        f[self._sl] = r.slaving_t
+        f[self._ichi] = -(self.C / self.eta2) * r.omega_s[0]
+        frame0 = u[self._fr].real.reshape(3, 3)
+        f[self._fr] = frame_rate(frame0, r.c[0], 0.0).ravel()     # theta(0) = 0
+        f[self._x0] = point_rate(frame0, r.q[0], r.w[0])
+        return f
+
+    # --- the right-hand side -------------------------------------------------------------------
+    def _evaluate(self, u: np.ndarray, t: float | None = None, store: bool = True) -> _Rates:
+        """Every field of the rod at state u (uniform gauge) and the state's time derivative.
+
+        With f = i C omega psi - A D psi: D f = i C (omega D psi + omega_s psi) - A D^2 psi,
+        Re(conj(psi) f) = -A Re(conj(psi) D psi), and the tension right-hand side
+        d_s Re(conj(psi) f) + Re(conj(psi) D f) = -C omega Im(conj psi D psi)
+        - 2A Re(conj psi D^2 psi) - A |D psi|^2 (+ contact).
+        """
+        n, A, C, e1 = self.grid.n, self.A, self.C, self.eta1
+        omega_hat = u[self._om]
+        b4 = self._b4
+        b4[0] = u[self._ps]
+        np.multiply(omega_hat, self._m_omega, out=b4[1:])
+        a = ifft(b4)                   # psi_state, omega + i omega_s, omega_ss + i eta, zeta
+        omega, omega_s, omega_ss, zeta = a[1].real, a[1].imag, a[2].real, a[3].real
+        slaving = u[self._sl]
+        psi_g = a[0] + zeta * slaving        # gauge frame
+        phase = np.exp(1j * (a[2].imag - a[2, 0].imag))
+        psi = phase * psi_g                  # uniform gauge
+        wbar = omega_hat[0].real / n
+        ik = self._iks + (wbar - self._turn_twist) * self._inyq      # D -> i Kb
+        p3 = self._p3
+        p3[0] = ik
+        np.multiply(ik, ik, out=p3[1])
+        np.multiply(p3[1], ik, out=p3[2])
+        d1, d2, d3 = ifft(fft(psi) * p3)     # D psi, D^2 psi, D^3 psi
+        cpsi = psi.conj()
+        kappa2 = (psi * cpsi).real.copy()
+        p1, p2 = cpsi * d1, cpsi * d2
+        e, es = (1j * C) * omega, (1j * C) * omega_s
+        b = -A * p1.real                                             # Re(conj(psi) f)
+        rhs = -C * omega * p1.imag - 2.0 * A * p2.real - A * (d1 * d1.conj()).real
+        contact = None if self.contact is None else \
+            self._contact_terms(u, psi, wbar - self._turn_twist, ik)
+        if contact is not None:
+            gperp, gt, dgperp, gt_s = contact.terms
+            rhs += (cpsi * gperp).real - gt_s
+        lam, lam_s = self.tension.solve(kappa2, rhs, t, store)
+        # eta1 q = D f + Lambda psi, eta1 D q = D^2 f + Lambda_s psi + Lambda D psi, eta1 W
+        q = e * d1 - A * d2 + (es + lam) * psi
+        dq = e * d2 - A * d3 + ((1j * C) * omega_ss + lam_s) * psi + (2.0 * es + lam) * d1
+        w = lam_s - b
+        if contact is not None:
+            q += gperp
+            dq += dgperp
+            w += gt
+        q, dq, w = q / e1, dq / e1, w / e1
+        c = dq + w * psi
+        G = (cpsi * dq).imag                                          # Im(conj(psi) c)
+        omega_t = (C / self.eta2) * omega_ss + G
+        b3 = self._b3
+        b3[0], b3[1], b3[2] = c, omega_t, G
+        ch, oth, gh = fft(b3)
+        b3 = self._b3
+        np.multiply(ik, ch, out=b3[0])
+        np.multiply(self._m_wi, oth, out=b3[1])
+        b3[1] -= self._inv_ks * gh
+        np.multiply(self._m_zeta, oth, out=b3[2])
+        z = ifft(b3)                   # D c, eta_t + i theta (unpinned), zeta_t
+        theta = z[1].imag - z[1, 0].imag     # spin of the uniform-gauge frame
+        spin = z[1].real - z[1, 0].real
+        spin += theta                        # theta + eta_t
+        psig_t = z[0] / phase - (1j * spin) * psi_g
+        slaving_t = (self._slaving * (e * psi - A * d1) / phase - slaving) / self._tau
+        psi_state_t = psig_t - z[2].real * slaving - zeta * slaving_t
+        return _Rates(psi=psi, omega=omega, omega_hat=omega_hat, omega_s=omega_s, wbar=wbar,
+                      kappa2=kappa2, q=q, w=w, c=c, tension=lam, contact=contact,
+                      theta=theta, omega_t_hat=oth, psig_t_hat=fft(psi_state_t),
+                      slaving_t=slaving_t)
+
+    def _contact_terms(self, u, psi, frame_twist, ik):
+        """Contact force g on the reconstructed curve, in frame components, filtered, with the
+        derivatives the equations need: (g_perp, g_T, D g_perp, d_s g_T)."""
+        frame0 = u[self._fr].real.reshape(3, 3)       # orthonormal to truncation error
+        rec = reconstruct(self.length, psi, frame_twist, frame0, u[self._x0].real, order=4)
+        frames = rec.frame
+        res = self.contact.evaluate(rec.X)
+        self.last_contact = res
+        if res.pairs == 0:
+            zero = np.zeros(self.grid.n)
+            res.terms = (zero, zero, zero, zero)
+            return res
+        comp = np.einsum("nij,nj->in", frames, res.force)        # rows g.T, g.U, g.V
+        gh = fft(np.stack([comp[1] + 1j * comp[2], comp[0].astype(complex)])) * self._filter
+        gg = ifft(np.concatenate([gh, gh * np.stack([ik, 1j * self._ks])]))
+        res.terms = (gg[0], gg[1].real, gg[2], gg[3].real)
+        return res
+
+    # --- output and guards ---------------------------------------------------------------------
+    def fields(self, t: float, u: np.ndarray):
+        """Point arrays (material frame), closedness and diagnostics of the rod at time t."""
+        r = self._evaluate(u, t, store=False)
+        n, length = self.grid.n, self.length
+        chi, _ = self.grid.antideriv(-r.omega, scale=length / TWO_PI)
+        chi0 = u[self._ichi].real
+        turn = np.exp(1j * (chi + chi0 - self.turns * self.grid.alpha))   # gauge -> material
+        frame0 = rotate_frame(orthonormalize(u[self._fr].real.reshape(3, 3)), -chi0)
+        fil = filament_fields(self.grid, length, turn * r.psi, r.omega, frame0,
+                              u[self._x0].real, turn * r.q, r.w)
+        closure = fil.pop("_closure")
+        fil.pop("_frame")
+        ds = length / n
+        elastic = 0.5 * ds * float(np.sum(self.A * r.kappa2 + self.C * r.omega**2))
+        spin = (self.C / self.eta2) * r.omega_s
+        dissipation = ds * float(np.sum(self.eta1 * (np.abs(r.q)**2 + r.w**2)
+                                        + self.eta2 * spin**2))
+        diag = {"length": [float(length)], "energy": elastic, "elastic_energy": elastic,
+                "dissipation": dissipation}
+        if r.contact is not None:
+            fil["contact_force"] = r.contact.force
+            diag["energy"] = elastic + r.contact.energy
+            diag["contact_energy"] = r.contact.energy
+            diag["contact_pairs"] = float(r.contact.pairs)
+        tw = invariants.total_twist(r.omega, length)
+        wr = invariants.writhe(fil["X"], fil["tangent"], length)
+        diag.update({"total_twist": tw, "writhe": wr, "link": tw + wr,
+                     "min_separation": invariants.min_nonlocal_distance(fil["X"], self.exclude),
+                     "max_curvature": float(np.sqrt(r.kappa2.max())),
+                     "max_tension": float(np.abs(r.tension).max()),
+                     "closure_error": float(closure)})
+        return [fil], (True,), diag
+
+    def check(self, t: float, u: np.ndarray, dt: float) -> None:
+        """Raise UnstableRun when the solution blew up or the self-contact failed."""
+        check_finite(t, u, self.layout)
+        if self.tension.iterations >= self.tension.max_iter:
+            raise UnstableRun(t, "tension", "the tension solve did not converge")
+        kmax = float(np.sum(np.abs(u[self._ps]))) / self.grid.n   # bounds max |psi|
+        if kmax > 1e3 * max(self.kappa_max0, 1.0):
+            raise UnstableRun(t, f"curvature exploded (max kappa <= {kmax:.3g})",
+                              "reduce time.dt or increase grid.points")
+        res = self.last_contact
+        if res is not None and res.min_distance < 0.5 * self.contact.ds:
+            raise UnstableRun(t, "self-contact", f"strands came within "
+                              f"{res.min_distance / self.contact.ds:.2f} grid spacings: "
+                              "stiffen effects.contact or reduce time.dt")
+
+    def state_dict(self) -> dict[str, np.ndarray]:
+        """The tension warm start (so that a restart is bitwise identical)."""
+        return self.tension.state_dict()
+
+    def load_state(self, state: dict) -> None:
+        self.tension.load_state(state)
+
+
+def _initial_frame(spec, curve, source):
+    """Material frame of the initial rod: closed form for an unperturbed circle."""
+    if spec.shape == "circle" and spec.perturbation[1] == 0.0:
+        return circle_material_frame(spec.params["radius"], spec.params["center"],
+                                     curve.X.shape[0], spec.twist_total, spec.twist_profile,
+                                     source)
+    return material_frame(curve.X, spec.twist_total, spec.twist_profile, source)
+
+
+class _Rates:
+    """Fields of one evaluation (uniform gauge)."""
+
+    __slots__ = ("psi", "omega", "omega_hat", "omega_s", "wbar", "kappa2", "q", "w", "c", "tension",
+                 "contact", "theta", "omega_t_hat", "psig_t_hat", "slaving_t")
+
+    def __init__(self, **kw):
+        for k, v in kw.items():
+            setattr(self, k, v)

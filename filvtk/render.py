@@ -1,0 +1,493 @@
+"""Off-screen movies and stills of an output folder (``filvtk render``), and the 3-D scene the
+dashboard shows.
+
+:class:`SeriesView` is one pyvista scene of a series of frames: the tubes (or centerlines)
+coloured by a point field with a colour range fixed over the whole series, a scalar bar titled
+with the field's name, the simulated time in a corner and a camera framed once on the bounds of
+all frames, so that nothing jumps.  :func:`render_movie` drives it through every frame into an
+mp4 (and PNG stills); the dashboard drives the same object through its remote view.
+
+Rendering needs no display: the ``vtk`` wheel renders through EGL (or OSMesa) on Mesa; unless
+``VTK_DEFAULT_OPENGL_WINDOW`` is set, this module sets it to ``vtkEGLRenderWindow`` (or
+``vtkOSOpenGLRenderWindow`` when only OSMesa is installed) before anything renders.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import sys
+import time as _time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover - Python 3.10
+    import tomli as tomllib
+
+
+
+def _offscreen_window() -> str | None:
+    """The VTK window class for rendering without a display: EGL when libEGL is there, else
+    OSMesa (both Mesa); None to leave VTK's own choice."""
+    import ctypes.util
+
+    if ctypes.util.find_library("EGL"):
+        return "vtkEGLRenderWindow"
+    if ctypes.util.find_library("OSMesa"):
+        return "vtkOSOpenGLRenderWindow"
+    return None
+
+
+if "VTK_DEFAULT_OPENGL_WINDOW" not in os.environ and _offscreen_window():
+    os.environ["VTK_DEFAULT_OPENGL_WINDOW"] = _offscreen_window()
+
+import numpy as np  # noqa: E402
+import pyvista as pv  # noqa: E402
+
+from .errors import SceneError  # noqa: E402
+from .output.reader import RunData, read_run  # noqa: E402
+
+__all__ = ["DEFAULT_FIELD", "SeriesView", "SeriesStats", "RenderResult", "field_names",
+           "field_title", "field_values", "check_field", "series_stats", "parse_size",
+           "render_movie", "default_movie_path", "scene_name"]
+
+DEFAULT_FIELD = "curvature"
+#: point arrays that are geometry, not physics: never offered as colour fields
+HIDDEN_ARRAYS = ("TubeNormals", "Normals")
+#: fields offered first, in this order, when present
+PREFERRED_FIELDS = ("curvature", "twist", "contact_force", "kappa1", "kappa2")
+VALUES = "_filvtk_colour"            # the display mesh's array holding the coloured values
+VIEW_DIRECTION = (1.0, -1.4, 0.9)    # camera position relative to the focal point
+FREE = (-1.0, 0.64, -1.0, 0.8)       # where the filaments go, in [-1, 1] picture coordinates
+#                                      (x0, x1, y0, y1): left of the scalar bar, below the caption
+SAMPLE_POINTS = 1024                 # points per frame the camera is fitted to
+MARGIN = 1.08                        # distance factor: room around the filaments
+# a mid grey: viridis's dark end and coolwarm's light middle both stay visible on it (a
+# gradient background would cost 7 ms a frame on llvmpipe at 1280x720)
+BACKGROUND, FOREGROUND = "#4b525d", "#f2f2f2"
+TIME_FORMAT = "{name}   t = {time:.3f}"
+VERT = r"$\vert$"    # '|' in VTK text (a bare '|' separates the columns of VTK's math text)
+
+
+# --------------------------------------------------------------------------- fields
+def _field_key(name: str) -> str:
+    """``'|contact_force|'`` -> ``'contact_force'``: a vector may be named by its magnitude."""
+    return name[1:-1] if len(name) > 2 and name[0] == name[-1] == "|" else name
+
+
+def field_names(mesh: pv.PolyData) -> list[str]:
+    """The colour fields of a mesh: its point arrays but normals, the preferred ones first."""
+    names = [n for n in mesh.point_data.keys() if n not in HIDDEN_ARRAYS and n != VALUES]
+    first = [n for n in PREFERRED_FIELDS if n in names]
+    return first + sorted(n for n in names if n not in first)
+
+
+def field_title(mesh: pv.PolyData, name: str) -> str:
+    """The scalar-bar title of a field: its name, ``|name|`` for a vector (coloured by length)."""
+    key = _field_key(name)
+    return f"|{key}|" if np.ndim(mesh.point_data[key]) == 2 else key
+
+
+def check_field(mesh: pv.PolyData, name: str, where: str | None = None) -> None:
+    """Raise a one-line :class:`SceneError` (key ``--field``) when ``mesh`` has no such field.
+
+    The message lists the fields that are available.
+    """
+    if _field_key(name) not in field_names(mesh):
+        raise SceneError("no such point array; available: " + ", ".join(field_names(mesh)),
+                         file=where, key="--field", value=name)
+
+
+def field_values(mesh: pv.PolyData, name: str) -> np.ndarray:
+    """The values a field is coloured by: the array itself, or the length of a vector array."""
+    a = np.asarray(mesh.point_data[_field_key(name)], dtype=np.float64)
+    return np.sqrt(np.einsum("ij,ij->i", a, a)) if a.ndim == 2 else a
+
+
+# --------------------------------------------------------------------------- series statistics
+@dataclass
+class SeriesStats:
+    """What fixes the view of a whole series: the union of the frames' bounds and, per field,
+    the (min, max) over every point of every frame (NaN-free); ``sample``: up to
+    ``SAMPLE_POINTS`` points of each frame, which the camera is fitted to."""
+
+    bounds: tuple[float, float, float, float, float, float]
+    ranges: dict[str, tuple[float, float]]
+    sample: np.ndarray
+
+
+_STATS_CACHE: dict[tuple, SeriesStats] = {}
+
+
+def _files(data: RunData, tube: bool) -> list[Path]:
+    files = data.tube_files if tube else data.centerline_files
+    if not files:
+        data.load_frame(0, tube=tube)             # raises the reader's one-line SceneError
+    return files
+
+
+def series_stats(data: RunData, tube: bool = True) -> SeriesStats:
+    """Bounds and field ranges over every frame of ``data`` (one pass; cached per file list).
+
+    Raises
+    ------
+    SceneError
+        when the folder has no such series or no frame.
+    """
+    files = _files(data, tube)
+    last = files[-1]
+    key = (str(last.parent), len(files), last.stat().st_mtime_ns)
+    if key not in _STATS_CACHE:
+        _STATS_CACHE[key] = _compute_stats(data, tube)
+    return _STATS_CACHE[key]
+
+
+def _compute_stats(data: RunData, tube: bool) -> SeriesStats:
+    lo = np.full(3, np.inf)
+    hi = -lo
+    ranges: dict[str, list[float]] = {}
+    sample = []
+    for i in range(data.n_frames):
+        mesh = data.load_frame(i, tube=tube)
+        points = np.asarray(mesh.points)
+        sample.append(points[:: max(1, len(points) // SAMPLE_POINTS)])
+        lo, hi = np.minimum(lo, points.min(axis=0)), np.maximum(hi, points.max(axis=0))
+        for name in field_names(mesh):
+            values = field_values(mesh, name)
+            values = values[np.isfinite(values)]
+            if values.size:
+                r = ranges.setdefault(name, [math.inf, -math.inf])
+                r[0], r[1] = min(r[0], float(values.min())), max(r[1], float(values.max()))
+    bounds = (lo[0], hi[0], lo[1], hi[1], lo[2], hi[2])
+    return SeriesStats(tuple(float(b) for b in bounds),
+                       {k: (v[0], v[1]) for k, v in ranges.items()}, np.concatenate(sample))
+
+
+def colour_range(lo: float, hi: float) -> tuple[tuple[float, float], str]:
+    """Colour limits and map for values in [lo, hi]: a range symmetric about 0 with a diverging
+    map when the values change sign, else [lo, hi] with viridis (widened when lo == hi)."""
+    if lo < 0.0 < hi:
+        m = max(-lo, hi)
+        return (-m, m), "coolwarm"
+    if hi - lo <= 1e-12 * max(1.0, abs(hi)):
+        if hi == 0.0:
+            return (0.0, 1.0), "viridis"                 # e.g. no contact anywhere
+        pad = 0.05 * abs(hi)
+        return (lo - pad, hi + pad), "viridis"
+    return (lo, hi), "viridis"
+
+
+def scene_name(data: RunData) -> str:
+    """The scene's ``name`` from ``scene.toml``, else the folder's name."""
+    if data.scene_text:
+        try:
+            name = tomllib.loads(data.scene_text).get("name")
+        except tomllib.TOMLDecodeError:
+            name = None
+        if isinstance(name, str) and name:
+            return name
+    return data.path.resolve().name
+
+
+# --------------------------------------------------------------------------- the scene
+def _first_frame(data: RunData, field: str, tube: bool) -> pv.PolyData:
+    """Frame 0 of the series, once the folder is known to have frames and the field."""
+    if data.n_frames == 0:
+        raise SceneError("the output folder holds no frames yet", file=str(data.path))
+    first = data.load_frame(0, tube=tube)
+    check_field(first, field, str(data.path))
+    return first
+
+
+class SeriesView:
+    """A pyvista scene of the frames of an output folder.
+
+    Parameters
+    ----------
+    data : the output folder, as read by :func:`filvtk.output.read_run`
+    field : the point array colouring the filaments (a vector array: by its length)
+    tube : show the tube surfaces (True) or the centerlines (False)
+    size : window size in pixels (width, height)
+    plotter : an existing off-screen plotter to draw into (default: a new one)
+
+    Raises
+    ------
+    SceneError
+        when the folder has no frames, or no such field (the message lists the available ones).
+    """
+
+    def __init__(self, data: RunData, field: str = DEFAULT_FIELD, tube: bool = True,
+                 size: tuple[int, int] = (1280, 720), plotter: pv.Plotter | None = None):
+        _first_frame(data, field, tube)          # bad input fails before a window is made
+        self.plotter = plotter or pv.Plotter(off_screen=True, window_size=list(size))
+        self.plotter.set_background(BACKGROUND)
+        self.plotter.ren_win.SetMultiSamples(0)   # MSAA costs 10x on llvmpipe (Mesa)
+        self.mesh = pv.PolyData()
+        self.actor = self.bar = self.text = None
+        self.index = 0
+        self.data, self.field, self.tube = data, field, tube
+        self.reload(data, field, tube)
+
+    # --- state -------------------------------------------------------------------------------
+    @property
+    def n_frames(self) -> int:
+        """Number of frames of the series."""
+        return self.data.n_frames
+
+    @property
+    def time(self) -> float:
+        """Simulated time of the frame shown."""
+        return float(self.data.times[self.index])
+
+    @property
+    def scalar_bar_title(self) -> str:
+        """The title the scalar bar shows (read back from the VTK actor, markup undone)."""
+        return self.bar.GetTitle().replace(VERT, "|") if self.bar is not None else ""
+
+    # --- changes -----------------------------------------------------------------------------
+    def reload(self, data: RunData | None = None, field: str | None = None,
+               tube: bool | None = None, reframe: bool = True) -> None:
+        """Show another (or a grown) series, field or representation; keeps the frame index
+        when it still exists.  ``reframe=False`` keeps the camera (e.g. a running series)."""
+        data = self.data if data is None else data
+        field = self.field if field is None else field
+        tube = self.tube if tube is None else tube
+        first = _first_frame(data, field, tube)
+        self.data, self.field, self.tube = data, _field_key(field), tube
+        self.stats = series_stats(data, tube)
+        self.title = field_title(first, field)
+        self.name = scene_name(data)
+        self.index = min(self.index, data.n_frames - 1)
+        self._load(self.index)
+        self._build_actors()
+        if reframe:
+            self.frame_camera()
+
+    def _load(self, i: int) -> None:
+        frame = self.data.load_frame(i, tube=self.tube)
+        values = field_values(frame, self.field)
+        self.mesh.copy_from(frame)
+        self.mesh.point_data[VALUES] = values
+        self.mesh.set_active_scalars(VALUES)
+        self.index = i % self.n_frames
+
+    def _build_actors(self) -> None:
+        p = self.plotter
+        lo, hi = self.stats.ranges.get(self.field, (0.0, 1.0))
+        clim, cmap = colour_range(lo, hi)
+        for actor in (self.actor, self.bar, self.text):
+            if actor is not None:
+                p.remove_actor(actor)
+        style = {} if self.tube else {"line_width": 5, "render_lines_as_tubes": True}
+        self.actor = p.add_mesh(self.mesh, scalars=VALUES, clim=clim, cmap=cmap,
+                                show_scalar_bar=False, smooth_shading=False, specular=0.3,
+                                nan_color="#808080", **style)
+        self.actor.prop.interpolation = "gouraud"   # with the tube's normals: smooth, and no
+        #                                             copy of the mesh (smooth_shading makes one)
+        p.scalar_bars.clear()
+        self.bar = p.add_scalar_bar(self.title.replace("|", VERT), mapper=self.actor.mapper,
+                                    n_labels=5, color=FOREGROUND, fmt="%.3g", vertical=True,
+                                    position_x=0.84, position_y=0.1, width=0.14, height=0.72,
+                                    title_font_size=20, label_font_size=16)
+        self.bar.SetVerticalTitleSeparation(8)
+        self.bar.SetBarRatio(0.22)                # a thin bar in a box wide enough for titles
+        self.text = p.add_text(self._caption(), position=(0.02, 0.93), viewport=True,
+                               font_size=14, color=FOREGROUND, name="filvtk_time")
+
+    def _caption(self) -> str:
+        return TIME_FORMAT.format(name=self.name, time=self.time)
+
+    def frame_camera(self) -> None:
+        """Point the camera at the centre of all frames' bounds from ``VIEW_DIRECTION``, at the
+        distance where every frame fits in the ``FREE`` part of the picture (left of the
+        scalar bar, below the caption), shifted there."""
+        b = np.asarray(self.stats.bounds).reshape(3, 2)
+        centre = b.mean(axis=1)
+        view = np.asarray(VIEW_DIRECTION) / np.linalg.norm(VIEW_DIRECTION)
+        right = np.cross((0.0, 0.0, 1.0), view)
+        right /= np.linalg.norm(right)
+        up = np.cross(view, right)
+        points = self.stats.sample - centre
+        x, y, z = np.abs(points @ right), np.abs(points @ up), points @ view
+        camera = self.plotter.camera
+        x0, x1, y0, y1 = FREE
+        tan_v = math.tan(math.radians(camera.view_angle) / 2)
+        width, height = self.plotter.window_size
+        tan_h = tan_v * width / height * (x1 - x0) / 2
+        tan_v *= (y1 - y0) / 2
+        distance = max(1e-9, float(np.max(z + np.maximum(x / tan_h, y / tan_v)))) * MARGIN
+        camera.focal_point = centre
+        camera.position = centre + distance * view
+        camera.up = up
+        camera.SetWindowCenter(-(x0 + x1) / 2, -(y0 + y1) / 2)
+        self.plotter.renderer.ResetCameraClippingRange()
+
+    def show(self, i: int) -> None:
+        """Show frame ``i`` (negative counts from the end) and render."""
+        self._load(i)
+        self.text.SetInput(self._caption())
+        self.plotter.render()
+
+    def image(self) -> np.ndarray:
+        """The rendered picture, (height, width, 3) uint8."""
+        return self.plotter.screenshot(return_img=True)
+
+    def close(self) -> None:
+        """Release the render window."""
+        self.plotter.close()
+
+
+# --------------------------------------------------------------------------- movies
+@dataclass
+class RenderResult:
+    """What :func:`render_movie` wrote and how long it took."""
+
+    movie: Path
+    stills: list[Path] = field(default_factory=list)
+    frames: int = 0
+    seconds: float = 0.0
+
+    @property
+    def seconds_per_frame(self) -> float:
+        return self.seconds / self.frames if self.frames else float("nan")
+
+
+def parse_size(text: str) -> tuple[int, int]:
+    """``'1280x720'`` -> (1280, 720); width and height even (h264), 16 to 8192 pixels.
+
+    Raises
+    ------
+    SceneError
+        with key ``--size`` for anything else.
+    """
+    parts = text.lower().split("x")
+    try:
+        w, h = (int(p) for p in parts)
+    except ValueError:
+        w = h = 0
+    if len(parts) != 2 or not (16 <= w <= 8192 and 16 <= h <= 8192) or w % 2 or h % 2:
+        raise SceneError("expected WIDTHxHEIGHT, even numbers of pixels from 16 to 8192, "
+                         "e.g. 1280x720", key="--size", value=text)
+    return w, h
+
+
+def default_movie_path(data: RunData) -> Path:
+    """``DIR/<scene name>.mp4``."""
+    return data.path / f"{scene_name(data)}.mp4"
+
+
+class _MovieWriter:
+    """h264 mp4 through imageio-ffmpeg (its own ffmpeg binary): ``append(image)``, ``close()``."""
+
+    def __init__(self, path: Path, size: tuple[int, int], fps: float):
+        import imageio_ffmpeg
+
+        self._gen = imageio_ffmpeg.write_frames(
+            str(path), size, fps=fps, codec="libx264", quality=7, pix_fmt_out="yuv420p",
+            macro_block_size=2, ffmpeg_log_level="error",
+            output_params=["-f", "mp4", "-movflags", "+faststart", "-preset", "veryfast"])
+        self._gen.send(None)
+
+    def append(self, image: np.ndarray) -> None:
+        self._gen.send(np.ascontiguousarray(image))
+
+    def close(self) -> None:
+        self._gen.close()
+
+
+def render_movie(run_dir: str | os.PathLike | RunData, movie: str | os.PathLike | None = None,
+                 field: str = DEFAULT_FIELD, size: tuple[int, int] = (1280, 720),
+                 fps: float = 24.0, png_every: int = 0, tube: bool = True,
+                 progress: bool | Callable[[int, int], None] | None = None) -> RenderResult:
+    """Render every frame of an output folder into an mp4 (h264), and every ``png_every``-th
+    frame into ``DIR/stills/<name>_NNNNNN.png`` (NNNNNN the frame index).
+
+    Parameters
+    ----------
+    run_dir : the output folder (or its :class:`~filvtk.output.RunData`)
+    movie : the mp4 to write (default ``DIR/<scene name>.mp4``); replaced atomically
+    field : the colour field (a vector array: by its length)
+    size : (width, height) in pixels, both even
+    fps : frames per second of the movie
+    png_every : write a PNG still of every K-th frame (0: none)
+    tube : tubes (True) or centerlines (False)
+    progress : True for a progress bar on stderr (default: when stderr is a terminal), or a
+        callback ``progress(done, total)`` called after each frame
+
+    Raises
+    ------
+    SceneError
+        a bad folder, no frames, no such field (listing the available ones), a movie that
+        cannot be written.
+    """
+    from .output.atomic import atomic_path
+
+    data = run_dir if isinstance(run_dir, RunData) else read_run(run_dir)
+    if not fps > 0:
+        raise SceneError("must be a positive number of frames per second", key="--fps",
+                         value=fps)
+    if png_every < 0:
+        raise SceneError("must be 0 (no stills) or a positive number of frames",
+                         key="--png-every", value=png_every)
+    start = _time.perf_counter()
+    view = SeriesView(data, field, tube=tube, size=size)
+    out = Path(movie) if movie is not None else default_movie_path(data)
+    stills_dir = data.path / "stills"
+    result = RenderResult(out)
+    bar, callback = _progress(progress, data.n_frames, out)
+    try:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        with atomic_path(out) as tmp:
+            writer = _MovieWriter(tmp, size, fps)
+            try:
+                for i in range(data.n_frames):
+                    view.show(i)
+                    image = view.image()
+                    writer.append(image)
+                    if png_every and i % png_every == 0:
+                        result.stills.append(_write_still(stills_dir, view.name, i, image))
+                    result.frames += 1
+                    if bar is not None:
+                        bar.update(1)
+                    if callback is not None:
+                        callback(i + 1, data.n_frames)
+            finally:
+                writer.close()
+    except OSError as err:
+        raise SceneError(f"cannot write the movie ({err.strerror or err})", key="--movie",
+                         value=str(out)) from err
+    finally:
+        view.close()
+        if bar is not None:
+            bar.close()
+    result.seconds = _time.perf_counter() - start
+    return result
+
+
+def _progress(progress, total: int, out: Path):
+    """(tqdm bar or None, callback or None) for :func:`render_movie`'s ``progress``."""
+    if callable(progress):
+        return None, progress
+    if progress is None:
+        progress = sys.stderr.isatty()
+    if not progress:
+        return None, None
+    from tqdm import tqdm
+
+    return tqdm(total=total, unit="frame", file=sys.stderr, desc=out.name,
+                dynamic_ncols=True, leave=False), None
+
+
+def _write_still(folder: Path, name: str, index: int, image: np.ndarray) -> Path:
+    import imageio.v2 as imageio
+
+    from .output.atomic import atomic_path
+
+    folder.mkdir(parents=True, exist_ok=True)
+    path = folder / f"{name}_{index:06d}.png"
+    with atomic_path(path) as tmp:
+        imageio.imwrite(tmp, image, format="PNG")
+    return path

@@ -1,0 +1,50 @@
+"""pvpython: feed one "filvtk Simulation" source bad scenes and bad values, then a good one.
+
+    pvpython check_errors.py --cases CASES.json --out STEM
+
+CASES.json is a list of ``[name, {property: value}, time]``; before each case the properties
+go back to their defaults, and ``@@case NAME`` is written to stderr so that the messages of
+each case can be told apart.  Records, per case, the size of both outputs and their time.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from pvhelpers import paraview_simple, save
+
+DEFAULTS = {"SceneFile": "", "Points": 0, "TimeStep": 0.0, "EndTime": 0.0,
+            "OutputInterval": 0.0, "Scheme": "scene", "Contact": "scene",
+            "Interaction": "scene", "Tube": 0, "TubeRadius": 0.0}
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser()
+    parser.add_argument("--cases", required=True)
+    parser.add_argument("--out", required=True)
+    args = parser.parse_args()
+
+    simple = paraview_simple()
+    src = simple.filvtkSimulation()
+    results = {}
+    for name, props, time in json.loads(Path(args.cases).read_text()):
+        print(f"@@case {name}", file=sys.stderr, flush=True)
+        for prop, value in {**DEFAULTS, **props}.items():
+            setattr(src, prop, value)
+        src.UpdatePipelineInformation()
+        src.UpdatePipeline(time)
+        poly = simple.servermanager.Fetch(src)
+        table = simple.servermanager.Fetch(src, idx=1)
+        time_value = poly.GetFieldData().GetArray("TimeValue")
+        results[name] = {"points": poly.GetNumberOfPoints(), "rows": table.GetNumberOfRows(),
+                         "time": time_value.GetValue(0) if time_value else None,
+                         "steps": list(src.TimestepValues)}
+    print("@@end", file=sys.stderr, flush=True)
+    save(args.out, {}, results)
+
+
+if __name__ == "__main__":
+    main()

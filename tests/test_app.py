@@ -1,0 +1,314 @@
+"""The trame dashboard (``filvtk serve``): its file-system boundary, and real Chromium driving
+a real server (Playwright) through the plectoneme example.
+
+The server runs with ``--quick`` (runs capped at 8 output intervals and N <= 128) on a free
+local port, with a data folder that holds a link leading out of it.
+"""
+
+from __future__ import annotations
+
+import io
+import os
+import socket
+import subprocess
+import sys
+import time
+import urllib.request
+from pathlib import Path
+
+import imageio.v2 as imageio
+import numpy as np
+import pytest
+from conftest import EXAMPLES, need
+
+from filvtk.app.paths import DataDir, bundled_examples, safe_name
+from filvtk.errors import SceneError
+
+EXAMPLE = "plectoneme"          # the example the browser runs
+CHROMIUM = "/usr/bin/chromium"
+SECRET = "TOP-SECRET-CONTENT"
+
+
+# --------------------------------------------------------------------------- the boundary
+@pytest.fixture
+def data(tmp_path):
+    root = tmp_path / "data"
+    outside = tmp_path / "outside"
+    outside.mkdir()
+    (outside / "secret.txt").write_text("secret")
+    (outside / "diagnostics.csv").write_text("time\n0\n")
+    root.mkdir()
+    (root / "run1").mkdir()
+    (root / "run1" / "diagnostics.csv").write_text("time\n0\n")
+    (root / "escape").symlink_to(outside)
+    return DataDir(root)
+
+
+@pytest.mark.parametrize("path, why", [
+    ("../outside/secret.txt", "'..' is not allowed"),
+    ("run1/../../outside", "'..' is not allowed"),
+    ("/etc/passwd", "absolute paths are not allowed"),
+    ("~/x", "absolute paths are not allowed"),
+    ("escape/secret.txt", "leads outside the data folder"),
+    ("escape", "leads outside the data folder"),
+    ("run1\\..\\..", "not a plain relative path"),
+])
+def test_paths_out_of_the_data_folder_are_refused(data, path, why):
+    with pytest.raises(SceneError, match=why) as err:
+        data.resolve(path)
+    assert "\n" not in str(err.value) and str(err.value).startswith(f"path = {path!r}")
+
+
+def test_paths_inside_are_resolved(data):
+    assert data.resolve("run1") == data.root / "run1"
+    assert data.resolve("run1/diagnostics.csv", must_exist=True).is_file()
+    assert data.resolve("new/folder") == data.root / "new" / "folder"
+    with pytest.raises(SceneError, match="no such file"):
+        data.resolve("nothing", must_exist=True)
+
+
+def test_output_folders_skip_links_out(data):
+    assert data.output_folders() == ["run1"]
+
+
+def test_curve_files_must_be_inside(data):
+    scenes = data.root / "scenes"
+    data.check_curve_files({"filament": [{"shape": "file", "path": "../run1/c.vtp"}]}, scenes)
+    for bad in ("/etc/passwd", "../escape/secret.txt", "../../outside/c.vtp"):
+        with pytest.raises(SceneError, match=r"filament\[0\].path.*inside the data folder"):
+            data.check_curve_files({"filament": {"shape": "file", "path": bad}}, scenes)
+
+
+@pytest.mark.parametrize("name", ["..", ".hidden", "a/b", "", "x" * 65, "a b"])
+def test_unsafe_names_are_refused(name):
+    with pytest.raises(SceneError, match="plain name"):
+        safe_name(name)
+
+
+def test_examples_listed_with_the_featured_first():
+    names = [e.name for e in bundled_examples()]
+    assert sorted(names) == sorted(p.stem for p in EXAMPLES.glob("*.toml"))
+    featured = [n for n in ("clover", "plectoneme", "thesis_curve", "vortex_pair") if n in names]
+    assert names[: len(featured)] == featured
+
+
+def test_serve_binds_loopback_by_default():
+    from filvtk.cli import build_parser
+
+    args = build_parser().parse_args(["serve"])
+    assert (args.host, args.port, args.data, args.quick) == ("127.0.0.1", 8080, "out", False)
+
+
+# --------------------------------------------------------------------------- the browser
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def http_status(url: str) -> int:
+    try:
+        with urllib.request.urlopen(url, timeout=5) as response:
+            return response.status
+    except urllib.error.HTTPError as err:
+        return err.code
+
+
+@pytest.fixture(scope="module")
+def server(tmp_path_factory):
+    need("chromium", "egl")
+    base = tmp_path_factory.mktemp("serve")
+    data, outside = base / "data", base / "outside"
+    data.mkdir()
+    outside.mkdir()
+    (outside / "secret.txt").write_text(SECRET)
+    (data / "escape").symlink_to(outside)
+    port = free_port()
+    log = open(base / "server.log", "w+b")
+    proc = subprocess.Popen([sys.executable, "-m", "filvtk", "serve", "--port", str(port),
+                             "--data", str(data), "--quick"], stdout=log,
+                            stderr=subprocess.STDOUT, env={**os.environ, "PYTHONUNBUFFERED": "1"})
+    url = f"http://127.0.0.1:{port}/"
+    deadline = time.monotonic() + 60
+    while True:
+        try:
+            if http_status(url) < 400:
+                break
+        except OSError:
+            pass
+        if proc.poll() is not None or time.monotonic() > deadline:
+            log.seek(0)
+            pytest.fail(f"filvtk serve did not start:\n{log.read().decode()}")
+        time.sleep(0.3)
+    yield {"url": url, "data": data, "base": base}
+    proc.terminate()
+    proc.wait(10)
+    log.close()
+
+
+@pytest.fixture(scope="module")
+def page(server):
+    from playwright.sync_api import sync_playwright
+
+    with sync_playwright() as p:
+        browser = p.chromium.launch(executable_path=CHROMIUM,
+                                    args=["--no-sandbox", "--disable-gpu"])
+        page = browser.new_page(viewport={"width": 1400, "height": 900}, accept_downloads=True)
+        page.set_default_timeout(30_000)
+        page.goto(server["url"])
+        page.wait_for_selector("#view canvas, #view img")
+        yield page
+        browser.close()
+
+
+@pytest.fixture(scope="module")
+def plectoneme(page):
+    """The plectoneme example chosen in the page and run (quick) to its end."""
+    page.click(f"#example-{EXAMPLE}")
+    page.wait_for_function("document.querySelector('#scene-text').value.includes('kirchhoff')")
+    page.click("#run-button")
+    page.wait_for_function(
+        "document.querySelector('#run-status').innerText.match(/done|bad input|unstable|fail/)",
+        timeout=90_000)
+    status = page.inner_text("#run-status")
+    assert "done" in status, page.inner_text("#message")
+    return page
+
+
+def view_picture(page, path: Path) -> np.ndarray:
+    """A screenshot of the 3-D view (saved to ``path``), as an (h, w, 3) float array."""
+    png = page.locator("#view").screenshot(path=str(path))
+    return imageio.imread(io.BytesIO(png))[..., :3].astype(float)
+
+
+def slider_value(page) -> int:
+    return int(page.get_attribute("#time-slider .v-slider-thumb", "aria-valuenow"))
+
+
+def wait_settled(page, seconds: float = 1.0) -> None:
+    """Let the server push the latest picture."""
+    page.wait_for_timeout(int(seconds * 1000))
+
+
+def assert_not_blank(picture: np.ndarray) -> None:
+    body = picture[int(0.15 * picture.shape[0]):, : int(0.78 * picture.shape[1])]
+    assert body.std() > 5.0
+    background = np.median(body.reshape(-1, 3), axis=0)
+    assert (np.abs(body - background).sum(axis=2) > 60).mean() > 0.003
+
+
+def test_page_loads_with_the_3d_view(page):
+    assert page.title()
+    box = page.locator("#view").bounding_box()
+    assert box["width"] > 400 and box["height"] > 300
+    names = page.locator("#sources .v-list-item-title").all_inner_texts()
+    assert EXAMPLE.replace("_", " ") in names and "thesis curve" in names
+
+
+def playing(page) -> bool:
+    return page.get_attribute("#play-button i", "class").find("mdi-pause") >= 0
+
+
+def test_play_moves_the_slider_and_the_picture(plectoneme, server):
+    """Play runs through the frames and stops at the last; pause holds; the pictures at two
+    times are not blank and differ where the rod is."""
+    page = plectoneme
+    assert slider_value(page) == 0
+    n = int(page.inner_text("#time-text").split("/")[1].split()[0])
+    assert n >= 3
+    wait_settled(page)
+    first = view_picture(page, server["base"] / "view_first.png")
+    page.click("#play-button")
+    page.wait_for_function(
+        "+document.querySelector('#time-slider .v-slider-thumb').getAttribute('aria-valuenow')"
+        " >= 1")
+    page.click("#play-button")                                     # pause
+    wait_settled(page, 0.3)
+    paused = slider_value(page)
+    wait_settled(page, 0.7)
+    assert slider_value(page) == paused and not playing(page)
+    page.click("#play-button")                                     # on to the end
+    page.wait_for_function(
+        "+document.querySelector('#time-slider .v-slider-thumb').getAttribute('aria-valuenow')"
+        f" == {n - 1}")
+    page.wait_for_function("!document.querySelector('#play-button i').className"
+                           ".includes('mdi-pause')")
+    wait_settled(page)
+    assert page.inner_text("#time-text").startswith(f"frame {n} / {n}")
+    later = view_picture(page, server["base"] / "view_later.png")
+    assert_not_blank(first)
+    assert_not_blank(later)
+    body = (slice(int(0.15 * first.shape[0]), None), slice(None, int(0.78 * first.shape[1])))
+    assert np.abs(later[body] - first[body]).mean() > 0.2           # the rod moved
+
+
+def test_switching_the_field_changes_the_scalar_bar(plectoneme, server):
+    page = plectoneme
+    assert page.inner_text("#scalar-bar-title") == "curvature"
+    before = view_picture(page, server["base"] / "view_curvature.png")
+    page.click("#field-select-box .v-field")
+    page.get_by_role("option", name="twist", exact=True).click()
+    page.wait_for_function("document.querySelector('#scalar-bar-title').innerText == 'twist'")
+    wait_settled(page)
+    after = view_picture(page, server["base"] / "view_twist.png")
+    assert np.abs(after - before).mean() > 0.2                      # recoloured
+    page.click("#field-select-box .v-field")
+    contact = page.get_by_role("option", name="|contact_force|", exact=True)
+    contact.wait_for()
+    options = page.get_by_role("option").all_inner_texts()
+    assert options[:3] == ["curvature", "twist", "|contact_force|"]
+    contact.click()
+    page.wait_for_function(
+        "document.querySelector('#scalar-bar-title').innerText == '|contact_force|'")
+
+
+def test_make_movie_offers_the_mp4(plectoneme, server, tmp_path):
+    page = plectoneme
+    page.click("#movie-button")
+    page.wait_for_selector("#download-movie", timeout=90_000)
+    with page.expect_download() as download:
+        page.click("#download-movie")
+    movie = tmp_path / "movie.mp4"
+    download.value.save_as(movie)
+    assert download.value.suggested_filename == f"{EXAMPLE}.mp4"
+    reader = imageio.get_reader(movie)
+    frames = reader.count_frames()
+    reader.close()
+    n = int(page.inner_text("#time-text").split("/")[1].split()[0])
+    assert frames == n
+
+
+def test_scene_errors_are_shown_in_the_page(plectoneme, server):
+    page = plectoneme
+    text = page.input_value("#scene-text")
+    page.fill("#scene-text", text.replace("[grid]", "[grdi]", 1))
+    page.click("#validate-button")
+    page.wait_for_function("document.querySelector('#message').innerText.includes('grdi')")
+    message = page.inner_text("#message")
+    assert "unknown key" in message and "grid" in message       # did you mean 'grid'?
+    assert (server["data"] / "scenes" / f"{EXAMPLE}.toml").exists()   # saved inside the data
+    page.fill("#scene-text", text)
+    page.click("#validate-button")
+    page.wait_for_function("document.querySelector('#message').innerText.includes(': ok')")
+
+
+@pytest.mark.parametrize("path", ["download/..%2F..%2Foutside%2Fsecret.txt",
+                                  "download/%2Fetc%2Fpasswd", "download/escape/secret.txt",
+                                  "download/escape%2Fsecret.txt"])
+def test_requests_outside_the_data_folder_are_refused(page, server, path):
+    response = page.request.get(server["url"] + path)
+    assert response.status == 403
+    assert "refused" in response.text() and SECRET not in response.text()
+
+
+def test_opening_a_folder_outside_is_refused_in_the_page(page):
+    for path in ("../outside", "escape", "/etc"):
+        page.fill("#folder-path", path)
+        page.click("#open-folder")
+        page.wait_for_function(
+            "document.querySelector('#message').innerText.includes('refused')")
+        assert path in page.inner_text("#message")
+        page.fill("#folder-path", "")
+        page.click("#validate-button")        # any other message, so the next one is fresh
+        page.wait_for_function(
+            "!document.querySelector('#message').innerText.includes('refused')")

@@ -1,0 +1,116 @@
+"""Self-contact of a rod: the neighbour search against brute force, forces as the gradient of the
+contact potential, Newton's third law, the thesis law's piecewise form, and independence of the
+Verlet list's rebuild schedule."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from filvtk.effects.contact import ContactForce, RampLaw, ThesisLaw, contact_pairs, index_gap
+from filvtk.scene import Contact
+
+
+def random_curve(n: int, seed: int, modes: int = 4, scale: float = 1.0) -> np.ndarray:
+    """A smooth random closed curve sampled at n points (self-approaching, knotted or not)."""
+    rng = np.random.default_rng(seed)
+    a = 2 * np.pi * np.arange(n) / n
+    k = np.arange(1, modes + 1)
+    coef = rng.normal(size=(3, 2, modes)) / k
+    return scale * (np.cos(np.outer(a, k)) @ coef[:, 0].T + np.sin(np.outer(a, k)) @ coef[:, 1].T)
+
+
+def brute_pairs(X: np.ndarray, cutoff: float, exclude: int) -> set[tuple[int, int]]:
+    n = len(X)
+    d = np.linalg.norm(X[:, None] - X[None], axis=-1)
+    i, j = np.nonzero(np.triu(d <= cutoff, 1))
+    keep = index_gap(i, j, n) > exclude
+    return set(zip(i[keep].tolist(), j[keep].tolist(), strict=True))
+
+
+@pytest.mark.parametrize("seed", range(6))
+@pytest.mark.parametrize("n", [64, 300])
+def test_neighbour_search_matches_brute_force(seed, n):
+    X = random_curve(n, seed)
+    spacing = np.median(np.linalg.norm(np.diff(X, axis=0), axis=1))
+    for cutoff, exclude in [(10 * spacing, 20), (25 * spacing, 5), (3 * spacing, 0)]:
+        pairs = contact_pairs(X, cutoff, exclude)
+        assert set(map(tuple, pairs.tolist())) == brute_pairs(X, cutoff, exclude)
+        assert np.all(pairs[:, 0] < pairs[:, 1])
+        order = np.lexsort((pairs[:, 1], pairs[:, 0]))
+        assert np.array_equal(order, np.arange(len(pairs)))      # sorted by (i, j)
+
+
+def make_contact(law="ramp", **kw) -> Contact:
+    return Contact(enabled=True, law=law, **kw)
+
+
+@pytest.mark.parametrize("law", ["ramp", "thesis"])
+def test_force_is_minus_gradient_of_the_potential(law):
+    n, length = 128, 2 * np.pi
+    X = random_curve(n, seed=3, scale=0.5)
+    spec = make_contact(law, distance=40, cutoffs=((40.0, 1e-9), (25.0, 1e-8)))
+    contact = ContactForce(spec, n, length)
+    res = contact.evaluate(X)
+    assert res.pairs > 50
+    rng = np.random.default_rng(1)
+    for _ in range(3):
+        v = rng.normal(size=X.shape)
+        eps = 1e-6
+        up = ContactForce(spec, n, length).evaluate(X + eps * v).energy
+        dn = ContactForce(spec, n, length).evaluate(X - eps * v).energy
+        directional = (up - dn) / (2 * eps)
+        # U = sum_{i<j} phi ds^2 and g = -dU/dX per unit length: dU = -sum_i g_i . dX_i ds
+        assert directional == pytest.approx(-np.sum(res.force * v) * contact.ds, rel=1e-6)
+
+
+def test_pair_forces_cancel_and_are_central():
+    n = 200
+    X = random_curve(n, seed=5, scale=0.6)
+    contact = ContactForce(make_contact(distance=30), n, 4.0)
+    res = contact.evaluate(X)
+    assert res.pairs > 20
+    scale = np.abs(res.force).max()
+    assert np.abs(res.force.sum(axis=0)).max() < 1e-12 * scale * n        # no net force
+    torque = np.cross(X, res.force).sum(axis=0)
+    assert np.abs(torque).max() < 1e-12 * scale * n                        # no net torque
+
+
+def test_thesis_law_piecewise_mollifier():
+    law = ThesisLaw(10.0, [(8.0, 0.1), (12.0, 0.005)])
+    d = np.array([5.0, 7.999, 8.0, 11.0, 11.999, 12.0, 20.0])
+    force, phi = law.force_potential(d)
+    expected = np.array([0.1, 0.1, 0.005, 0.005, 0.005, 0.0, 0.0]) * d**-9.0
+    np.testing.assert_allclose(force, expected, rtol=1e-14)
+    # phi = int_d^inf M(x) x^-9 dx: continuous at the cut-offs, zero beyond the last
+    lo, hi = law.force_potential(np.array([8.0 - 1e-9, 8.0 + 1e-9]))[1]
+    assert lo == pytest.approx(hi, rel=1e-7)
+    assert phi[-2:].tolist() == [0.0, 0.0]
+    assert phi[3] == pytest.approx(0.005 * (11.0**-8 - 12.0**-8) / 8, rel=1e-12)
+    # -phi' = F (central difference)
+    x, h = np.array([10.0, 6.0]), 1e-5
+    dphi = (law.force_potential(x + h)[1] - law.force_potential(x - h)[1]) / (2 * h)
+    np.testing.assert_allclose(-dphi, law.force_potential(x)[0], rtol=1e-7)
+
+
+def test_ramp_law_holds_its_form():
+    law = RampLaw(100.0, 0.25, 0.025)
+    force, phi = law.force_potential(np.array([0.05, 0.2, 0.25]))
+    np.testing.assert_allclose(force, [100 / 0.025 * 0.2, 100 / 0.025 * 0.05, 0.0])
+    np.testing.assert_allclose(phi, [0.5 * 4000 * 0.04, 0.5 * 4000 * 0.0025, 0.0])
+
+
+def test_result_does_not_depend_on_the_verlet_rebuild_schedule():
+    n = 256
+    X0 = random_curve(n, seed=7, scale=0.7)
+    rng = np.random.default_rng(2)
+    drift = 0.002 * rng.normal(size=X0.shape)
+    spec = make_contact(distance=12)
+    stale = ContactForce(spec, n, 2 * np.pi)
+    for step in range(30):
+        X = X0 + step * drift
+        fresh = ContactForce(spec, n, 2 * np.pi).evaluate(X)
+        kept = stale.evaluate(X)
+        assert np.array_equal(fresh.force, kept.force)      # bitwise
+        assert fresh.energy == kept.energy
+    assert 1 < stale.rebuilds < 30                           # the list was reused and rebuilt
