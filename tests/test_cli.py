@@ -281,3 +281,54 @@ def test_rough_user_curve_is_rejected_clearly(tmp_path):
     assert res.returncode == 2 and "Traceback" not in res.stderr
     line = res.stderr.strip()
     assert "\n" not in line and "grid.points" in line and "not resolved" in line
+
+
+def _curve_file(tmp_path: Path, kind: str) -> str:
+    """A curve file with one defect; returns the scene's `path` value."""
+    import pyvista as pv
+
+    if kind == "empty":
+        (tmp_path / "c.vtp").write_text("")
+    elif kind == "unreadable":
+        (tmp_path / "c.vtp").write_bytes(b"\x00\x01 not a VTK file")
+    elif kind == "not a polyline":
+        pv.PolyData(np.random.default_rng(0).random((20, 3))).save(tmp_path / "c.vtp")
+    else:
+        pts = {"too few points": np.eye(3),
+               "repeated points": np.array([[0, 0, 0], [1, 0, 0], [1, 0, 0], [1, 1, 0],
+                                            [0, 1, 0.2]], float)}[kind]
+        line = pv.PolyData(pts)
+        line.lines = np.hstack([[len(pts)], np.arange(len(pts))])
+        line.save(tmp_path / "c.vtp")
+    return "c.vtp"
+
+
+@pytest.mark.parametrize("kind", ["empty", "unreadable", "not a polyline", "too few points",
+                                  "repeated points"])
+def test_bad_curve_file_is_one_line_exit_2(tmp_path, kind):
+    path = _curve_file(tmp_path, kind)
+    scene = write_scene(tmp_path / "c.toml", SHORT.replace(
+        'shape = "thesis_curve"', f'shape = "file"\npath = "{path}"'))
+    res = filvtk("run", scene, "--out", tmp_path / "o", "--quiet")
+    assert res.returncode == 2 and "Traceback" not in res.stderr
+    lines = res.stderr.strip().splitlines()
+    assert len(lines) == 1 and "c.vtp" in lines[0] and "filament[0].path" in lines[0]
+
+
+def test_python_api_of_interface_section_4(tmp_path):
+    """load_scene with overrides, Simulation.frames, Frame.to_pyvista, run: as INTERFACE 4."""
+    import filvtk
+
+    scene = filvtk.load_scene(EXAMPLES / "thesis_curve.toml",
+                              overrides={"time.end": 0.1, "grid.points": 64})
+    assert scene.end == 0.1 and scene.points == 64
+    frames = list(filvtk.Simulation(scene, progress=False).frames())
+    assert [round(f.time, 12) for f in frames] == [0.0, 0.02, 0.04, 0.06, 0.08, 0.1]
+    line = frames[-1].to_pyvista()
+    tube = frames[-1].to_pyvista(tube=True, radius=0.05, sides=8)
+    assert line.n_points == 64 and tube.n_points >= 64 * 8
+    assert np.allclose(line.points, frames[-1].filaments[0]["X"])
+    for mesh in (line, tube):
+        assert "curvature" in mesh.point_data and "twist" in mesh.point_data
+    result = filvtk.run(scene, out=tmp_path / "api", progress=False)
+    assert result.frames == 6 and (tmp_path / "api" / "tube.pvd").exists()

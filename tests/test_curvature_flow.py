@@ -32,13 +32,14 @@ def thesis_xyz(a):
 
 # --- an independent explicit solver: X_t = kappa N + W T in x, y, z (RK4) ------------------------
 def xyz_rate(g, x):
-    """Motion by curvature with the equal-arclength tangential velocity, W(0) = 0."""
+    """Motion by curvature with the equal-arclength tangential velocity (mean zero)."""
     xa = g.deriv(x.T).T
     sa = np.linalg.norm(xa, axis=1)
     t = xa / sa[:, None]
     kn = g.deriv(t.T).T / sa[:, None]
     rate = sa * np.sum(kn * kn, axis=1)
     w, _ = g.antideriv(rate)                 # W_a = s_a k^2 - <s_a k^2>
+    w -= w.mean()                            # the grid's slide along the curve: mean zero
     return kn + w[:, None] * t
 
 
@@ -118,15 +119,16 @@ def test_agrees_with_independent_xyz_solver(gauge):
 
 def test_sbdf_orders_on_length():
     """Richardson: the error of L(1.0) against a fine-dt run falls like dt^p for SBDFp."""
-    def length_at_end(scheme, dt):
-        scene = make_scene(THESIS, points=64, dt=dt, end=0.8, every=0.8, scheme=scheme)
+    def length_at_end(scheme, steps):
+        scene = make_scene(THESIS, points=128, dt=1.0 / steps, end=1.0, every=1.0,
+                           scheme=scheme)
         return run_frames(scene)[1][-1].diagnostics["length"][0]
 
-    ref = length_at_end("sbdf4", 0.8 / 1600)
+    ref = length_at_end("sbdf4", 6400)
     for order, scheme in enumerate(["sbdf1", "sbdf2", "sbdf3", "sbdf4"], start=1):
-        dts = [0.8 / 50, 0.8 / 100, 0.8 / 200]
-        err = [abs(length_at_end(scheme, dt) - ref) for dt in dts]
-        slope = np.polyfit(np.log(dts), np.log(err), 1)[0]
+        steps = [200, 400, 800]
+        err = [abs(length_at_end(scheme, m) - ref) for m in steps]
+        slope = -np.polyfit(np.log(steps), np.log(err), 1)[0]
         assert abs(slope - order) < 0.3, (scheme, err, slope)
 
 
@@ -178,3 +180,12 @@ def test_cartesian_baseline_stops_when_resolution_lost():
 
 def test_run_ended_is_not_an_instability():
     assert not issubclass(RunEnded, UnstableRun)
+
+
+@pytest.mark.parametrize("steps,end", [(26, 1.0), (70, 1.4)])
+def test_large_time_steps_stay_stable(steps, end):
+    """Issue 3's bound at N = 256: dt = 1/26 >= 0.0375 to t = 1.0 and dt = 0.02 to t = 1.4
+    stay bounded and smooth (the thesis's Table 2.4 reaches 0.0375 to t = 1)."""
+    from filvtk.bench.dtmax import outcome
+
+    assert outcome("k1k2w", 256, steps, end) == "stable"

@@ -184,8 +184,9 @@ def record(scene, quantities, prepare=None) -> dict:
             status, message = "unstable", str(err)
         if sim.message:
             status, message = "ended", sim.message
-            frame = sim.frame()
-            rows.append({"t": frame.time, **quantities(frame)})
+            if not rows or rows[-1]["t"] < sim.time:
+                frame = sim.frame()
+                rows.append({"t": frame.time, **quantities(frame)})
     out = {k: np.array([r[k] for r in rows], dtype=float) for k in (rows[0] if rows else ["t"])}
     return {"status": status, "message": message, "time": sim.time, "steps": sim.step,
             "wall": sim.wall_time, "setup": setup, **out}

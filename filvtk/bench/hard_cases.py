@@ -119,6 +119,16 @@ def extinction(quick: bool, out: Path, log=print) -> dict:
     checks, numbers, runs = {}, {}, {}
     for label, scene in scenes.items():
         r = runs[label] = record(scene, _cf_quantities)
+        if "lambda3" in label:
+            # MATH 3.5: in the lambda3 = 0 gauge omega grows without bound as the curve shrinks,
+            # and the explicit twist terms need dt |omega^2 - <omega>^2| small: at a fixed dt
+            # that gauge cannot reach extinction. What must hold: it stops with a message that
+            # names omega (not a NaN), and the default uniform gauge reaches extinction.
+            numbers[label] = {"extinction_message": np.nan, "extinction_fit": np.nan,
+                              "slope_r2": np.nan, **_scalars(r)}
+            checks[f"{label}: stops clearly on the frame twist omega"] = bool(
+                r["status"] == "unstable" and "omega" in r["message"])
+            continue
         r2 = (r["length"] / (2 * np.pi)) ** 2
         late = r2 < 0.05 * r2[0]
         slope, icpt = np.polyfit(r["t"][late], r2[late], 1) if late.sum() >= 3 else (np.nan,) * 2

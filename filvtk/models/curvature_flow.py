@@ -13,7 +13,12 @@ one division per mode. Everything else (at most first order) is explicit:
   frame's total twist m = w L / 2pi (in turns), m_t = (L/2pi) <G>, which keeps m exactly fixed
   when <G> = 0 (a circle) instead of letting w and L drift apart;
 - lambda3 = 0 gauge: theta = 0 and w_t = (|psi|^2 + <|psi|^2>) w + Im(conj(psi) psi_s);
-- L_t = -L <|psi|^2>; base frame and base point by MATH section 2 with W(0) = theta(0) = 0.
+- L_t = -L <|psi|^2>; base frame and base point by MATH section 2.
+
+W and theta are fixed only up to a constant (a rigid slide of the grid along the curve, a rigid
+spin of the frame about T). We take both with mean zero rather than pinned to 0 at alpha = 0
+(MATH section 2): that halves max |W| and max |theta|, the coefficients of the explicit terms
+W (psi_s + i w psi) and -i theta psi that limit the time step.
 """
 
 from __future__ import annotations
@@ -102,29 +107,30 @@ class CurvatureFlow:
             w = self._omega(u, length)
             hat = fft(a2 + 1j * (im_ps + w * a2))                   # |psi|^2 + i G
             m_a2, m_g = hat[0].real / n, hat[0].imag / n
-            anti = ifft(hat * self._inv_ik) * (length / TWO_PI)
-            anti -= anti[0]
+            anti = ifft(hat * self._inv_ik) * (length / TWO_PI)     # mean zero: see below
             wt, theta = anti.real, -anti.imag
             nonlin = psi * (a2 + 1j * (w * wt - theta)) + wt * ps
             f[self._iw] = m_g * length / TWO_PI
-            c0 = ps[0] + 1j * w * psi[0]
+            c0 = ps[0] + (1j * w + wt[0]) * psi[0]
+            theta0 = theta[0]
         else:
             w = self._omega(u, length)
             wbar = w.mean()
             hat = fft(a2 + 1j * w)
             m_a2 = hat[0].real / n
             anti = ifft(hat * self._inv_ik)
-            wt = (anti.real - anti[0].real) * (length / TWO_PI)
+            wt = anti.real * (length / TWO_PI)
             w_s = ds * ifft(hat * (1j * self.grid.k_odd)).imag     # d/ds of the omega part
             nonlin = (2j * (w - wbar) * ps + psi * (1j * w_s - (w**2 - wbar**2) + a2
                                                     + 1j * w * wt) + wt * ps)
             f[self._iw] = (a2 + m_a2) * w + im_ps
-            c0 = ps[0] + 1j * w[0] * psi[0]
+            c0 = ps[0] + (1j * w[0] + wt[0]) * psi[0]
+            theta0 = 0.0
         f[self._psi] = fft(nonlin)
         f[self._iL] = -length * m_a2
         frame = u[self._frame].real.reshape(3, 3)
-        f[self._frame] = frame_rate(frame, c0, 0.0).ravel()
-        f[self._x0] = point_rate(frame, psi[0], 0.0)
+        f[self._frame] = frame_rate(frame, c0, theta0).ravel()
+        f[self._x0] = point_rate(frame, psi[0], wt[0])
         return f
 
     # --- output and guards ---------------------------------------------------------------------
@@ -140,6 +146,7 @@ class CurvatureFlow:
         length, psi, omega, frame0, x0 = self.unpack(u)
         a2 = np.abs(psi) ** 2
         wt = equal_arclength_w(self.grid, a2, length)
+        wt -= wt.mean()                                  # mean zero, as in explicit()
         fil = filament_fields(self.grid, length, psi, omega, frame0, x0, psi, wt)
         tw = invariants.total_twist(np.broadcast_to(omega, psi.shape), length)
         wr = invariants.writhe(fil["X"])
@@ -170,10 +177,12 @@ class CurvatureFlow:
         if kmax > 1e3 * max(self.kappa_max0, 1.0 / radius):
             raise UnstableRun(t, f"curvature exploded (max kappa ~ {kmax:.3g})",
                               "reduce time.dt or increase grid.points")
-        if self.gauge == "lambda3":
-            wmax = float(np.max(np.abs(u[self._iw].real)))
-            if wmax**2 * dt > 0.12:       # MATH 3.5: the explicit -omega^2 psi, 2i omega psi_s
-                raise UnstableRun(t, f"frame twist omega grew to {wmax:.3g} (lambda3 = 0 gauge: "
-                                     f"dt omega^2 = {wmax**2 * dt:.2g})",
+        if self.gauge == "lambda3":       # explicit: -(omega^2 - wbar^2) psi, 2i (omega - wbar)..
+            w = u[self._iw].real
+            wmax = float(np.max(np.abs(w**2 - w.mean() ** 2)))
+            if wmax * dt > 0.12:
+                raise UnstableRun(t, f"frame twist omega grew to {np.max(np.abs(w)):.3g} "
+                                     f"(lambda3 = 0 gauge: dt |omega^2 - mean^2| = "
+                                     f"{wmax * dt:.2g})",
                                   "the explicit twist terms need dt omega^2 < ~0.1; reduce "
                                   "time.dt or use time.gauge = 'uniform'")
