@@ -35,12 +35,11 @@ SCENE = EXAMPLES / "clover.toml"
 END, EVERY = 0.3, 0.05                 # the shortened scene: 7 output times
 TIMES = (0.05, 0.15, 0.3)              # forward, as the animation toolbar would
 BACK = (0.15, 0.0)                     # then back: both cached
-# The two Pythons (venv: numpy 2.4, scipy 1.17, pyFFTW; ParaView's: numpy 1.24, scipy 1.10) agree
-# to round-off on the rod's curvatures and twist (1e-12), but the rod's tension is solved by CG
-# to a relative residual of 1e-9 (filvtk.models.kirchhoff.TensionSolver), and that error moves
-# the rigid-body frame: X, tangent and velocity agree to 3e-10 only.  A wrong array, order,
-# override or precision (float32: 1e-7) is still far outside this tolerance.
-RUN_TOL = 1e-9
+# The two Pythons (venv: numpy 2.4, scipy 1.17; ParaView's: numpy 1.24, scipy 1.10) agree to
+# 1e-10 when both use numpy's FFT (the CLI run is forced to FILVTK_FFT=numpy). With pyFFTW on one
+# side only, the FFT round-off reaches the rod's tension, solved by CG to a relative residual of
+# 1e-9, and X, tangent and velocity then agree to about 3e-10 only.
+RUN_TOL = 1e-10
 
 
 def _vtkdata():
@@ -211,7 +210,8 @@ def cli_started(tmp_path_factory):
     proc = subprocess.Popen([sys.executable, "-m", "filvtk", "run", str(SCENE), "--out",
                              str(out), "--quiet", "--set", f"time.end={END}",
                              "--set", f"output.every={EVERY}",
-                             "--set", 'output.formats=["pvd"]'], stderr=subprocess.PIPE)
+                             "--set", 'output.formats=["pvd"]'], stderr=subprocess.PIPE,
+                            env=dict(os.environ, FILVTK_FFT="numpy"))   # as ParaView's Python
     yield proc, out
     if proc.poll() is None:
         proc.kill()
