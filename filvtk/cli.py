@@ -95,6 +95,12 @@ def cmd_bench(args) -> int:
     return run(args)
 
 
+def _add_progress_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--quiet", action="store_true", help="no progress bar, no summary")
+    p.add_argument("--progress", action="store_true",
+                   help="show the progress bar even when stderr is not a terminal")
+
+
 def build_parser() -> argparse.ArgumentParser:
     from . import __version__
 
@@ -115,9 +121,7 @@ def build_parser() -> argparse.ArgumentParser:
                         "repeatable")
     p.add_argument("--resume", action="store_true",
                    help="continue from DIR/checkpoint.h5 if it exists")
-    p.add_argument("--quiet", action="store_true", help="no progress bar, no summary")
-    p.add_argument("--progress", action="store_true",
-                   help="show the progress bar even when stderr is not a terminal")
+    _add_progress_options(p)
     p.set_defaults(func=cmd_run)
 
     p = sub.add_parser("validate", help="check a scene without running it",
@@ -152,9 +156,7 @@ def build_parser() -> argparse.ArgumentParser:
                         "(default: 0, none)")
     p.add_argument("--centerline", action="store_true",
                    help="draw the centerlines instead of the tubes")
-    p.add_argument("--quiet", action="store_true", help="no progress bar, no summary")
-    p.add_argument("--progress", action="store_true",
-                   help="show the progress bar even when stderr is not a terminal")
+    _add_progress_options(p)
     p.set_defaults(func=cmd_render)
 
     p = sub.add_parser(
