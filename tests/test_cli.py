@@ -332,3 +332,14 @@ def test_python_api_of_interface_section_4(tmp_path):
         assert "curvature" in mesh.point_data and "twist" in mesh.point_data
     result = filvtk.run(scene, out=tmp_path / "api", progress=False)
     assert result.frames == 6 and (tmp_path / "api" / "tube.pvd").exists()
+
+
+def test_self_crossing_rod_stops_with_exit_3(tmp_path):
+    """Contact too weak to hold the strands apart: the run stops at the crossing (exit 3)."""
+    res = filvtk("run", EXAMPLES / "clover.toml", "--out", tmp_path / "o", "--quiet",
+                 "--set", "effects.contact.stiffness=1", "--set", "time.end=3")
+    assert res.returncode == 3 and "Traceback" not in res.stderr
+    line = res.stderr.strip().splitlines()[-1]
+    assert "self-contact" in line and "t = " in line
+    with h5py.File(tmp_path / "o" / "checkpoint.h5", "r") as h5:
+        assert h5.attrs["frame_time"] < 1.1 and np.isfinite(h5["stepper"]["u"][...]).all()
