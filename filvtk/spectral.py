@@ -175,10 +175,10 @@ class Grid:
 
     # --- interpolation -------------------------------------------------------------------------
     def coefficients(self, f: np.ndarray) -> np.ndarray:
-        """Complex Fourier coefficients c_k (f = sum c_k e^{ik alpha}), FFT order, Nyquist split.
+        """Complex Fourier coefficients c_k (f = sum c_k e^{ik alpha} on the grid), FFT order.
 
-        For even n the Nyquist coefficient is halved and used for both +n/2 and -n/2, so the
-        interpolant of real data is real.
+        For even n, :meth:`interp` and :meth:`refine` split the Nyquist coefficient in halves
+        between +n/2 and -n/2, so that the interpolant of real data is real.
         """
         return np.fft.fft(f, axis=-1) / self.n
 
