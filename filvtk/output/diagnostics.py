@@ -116,11 +116,12 @@ class DiagnosticsWriter:
     out_dir : the output folder
     resume_time : keep the rows of an existing csv with time <= resume_time (+1e-9), drop the
         rest, and continue after them; None starts a new (header-only) csv
-    plot_interval : least wall time, in seconds, between two plots during the run
+    plot_interval : least wall time, in seconds, between two plots during the run (default 30:
+        a short run is plotted once, at close; each plot costs ~0.2 s, the first +0.3 s import)
     """
 
     def __init__(self, out_dir: str | os.PathLike, resume_time: float | None = None,
-                 plot_interval: float = 5.0):
+                 plot_interval: float = 30.0):
         self.csv_path = Path(out_dir) / "diagnostics.csv"
         self.png_path = Path(out_dir) / "diagnostics.png"
         self.plot_interval = plot_interval
