@@ -139,7 +139,11 @@ class Simulation:
             self.model.load_state(state["model"])
 
     # --- the loop ------------------------------------------------------------------------------
-    def _advance(self, target: int, bar) -> None:
+    def advance(self, target: int, bar=None) -> None:
+        """Step to step number ``target`` with the stability checks, writing no frame.
+
+        Raises UnstableRun or RunEnded as :meth:`frames` does (which catches the latter).
+        """
         stepper, model, dt = self.stepper, self.model, self.dt
         while stepper.nsteps < target:
             every = model.check_interval(stepper.u, dt) if hasattr(model, "check_interval") \
@@ -172,7 +176,7 @@ class Simulation:
             while self.step < self.total_steps:
                 nxt = (self.step // self.steps_per_frame + 1) * self.steps_per_frame
                 try:
-                    self._advance(min(nxt, self.total_steps), bar)
+                    self.advance(min(nxt, self.total_steps), bar)
                 except RunEnded as end:
                     self.message = str(end)
                     if end.state_valid:

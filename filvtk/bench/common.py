@@ -114,7 +114,7 @@ def march(sim: Simulation, target: int, probe: Callable[[Simulation], object] | 
     stepper, model, dt = sim.stepper, sim.model, sim.dt
     if probe is None:
         t0 = time.perf_counter()
-        sim._advance(target, None)     # the loop of Simulation.frames(), without frames
+        sim.advance(target)     # the loop of Simulation.frames(), without frames
         return time.perf_counter() - t0
     wall = 0.0
     with np.errstate(all="ignore"):

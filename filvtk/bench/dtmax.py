@@ -91,7 +91,7 @@ def outcome(method: str, n: int, steps: int, end: float) -> str:
     center, radius, length = _extent(sim.frame())
     with np.errstate(all="ignore"):
         try:
-            sim._advance(sim.total_steps, None)
+            sim.advance(sim.total_steps)
         except UnstableRun:
             return "unstable"
         except RunEnded:

@@ -147,12 +147,12 @@ def profile_example(name: str, quick: bool = False) -> dict:
     scene = load_scene(EXAMPLES / f"{name}.toml")
     sim, setup = build(scene)
     steps = max(20, min(sim.total_steps // 4, 100 if quick else 400))
-    sim._advance(sim.total_steps // 4, None)              # a quarter in: past the start-up,
+    sim.advance(sim.total_steps // 4)              # a quarter in: past the start-up,
     #                                                       in the run's typical state (contact)
     sps = speed(sim, steps)
     prof = cProfile.Profile()
     prof.enable()
-    sim._advance(sim.step + steps, None)
+    sim.advance(sim.step + steps)
     prof.disable()
     seconds = split(pstats.Stats(prof))
     total = sum(seconds.values())
