@@ -28,6 +28,7 @@ from .spectral import Grid, irfft, rfft
 __all__ = [
     "CurveFrame",
     "Reconstruction",
+    "frames_and_points",
     "resample_equal_arclength",
     "curve_frame",
     "rotate_gauge",
@@ -565,22 +566,11 @@ def reconstruct(L: float, psi, omega, frame0, X0, shift=None, order: int = 6
     -------
     Reconstruction
     """
-    if order not in _MOMENT_WEIGHTS:
-        raise ValueError(f"Magnus order must be 4 or 6, got {order!r}")
     psi = np.asarray(psi, dtype=complex)
     n = psi.shape[-1]
     shift = _shift_vector(shift)
-    scale = L / TWO_PI
-    generator = np.empty((3, n))
-    generator[0], generator[1], generator[2] = psi.real, psi.imag, omega
-    generator *= scale
-    R = np.empty((n + 1, 3, 3))           # [frame0, R_0, ..., R_{N-1}]
-    R[0] = frame0
-    rotations(magnus_exponent(magnus_moments(generator, order)), out=R[1:])
-    frame = cumulative_product(R[:n])     # frame_j = R_{j-1} ... R_0 frame0
+    X, frame, R, mean_T = _integrate(L, psi, omega, frame0, X0, order)
     frame_closure = float(np.max(np.abs(R[n] @ frame[n - 1] - R[0])))
-    F, mean_T = cached_grid(n).antideriv(frame[:, 0, :].T, scale=scale)
-    X = F.T + X0
     if shift is None:
         mismatch = mean_T
     else:
@@ -589,3 +579,29 @@ def reconstruct(L: float, psi, omega, frame0, X0, shift=None, order: int = 6
     tangent_closure = float(np.sqrt(mismatch @ mismatch))
     return Reconstruction(X=X, frame=frame, closure=max(frame_closure, tangent_closure),
                           frame_closure=frame_closure, tangent_closure=tangent_closure)
+
+
+def frames_and_points(L: float, psi: np.ndarray, omega, frame0, X0, order: int = 4
+                      ) -> tuple[np.ndarray, np.ndarray]:
+    """(X, frame) of a closed curve as :func:`reconstruct` gives them, without its closure
+    diagnostics (the per-step path of a model: ``psi`` complex (N,), order 4 by default)."""
+    X, frame, _, _ = _integrate(L, psi, omega, frame0, X0, order)
+    return X, frame
+
+
+def _integrate(L, psi, omega, frame0, X0, order):
+    """X (closed: mean of T removed), frames, the cell rotations [frame0, R_0 ...] and <T>."""
+    if order not in _MOMENT_WEIGHTS:
+        raise ValueError(f"Magnus order must be 4 or 6, got {order!r}")
+    n = psi.shape[-1]
+    scale = L / TWO_PI
+    generator = np.empty((3, n))
+    generator[0], generator[1], generator[2] = psi.real, psi.imag, omega
+    generator *= scale
+    R = np.empty((n + 1, 3, 3))           # [frame0, R_0, ..., R_{N-1}]
+    R[0] = frame0
+    rotations(magnus_exponent(magnus_moments(generator, order)), out=R[1:])
+    frame = cumulative_product(R[:n])     # frame_j = R_{j-1} ... R_0 frame0
+    F, mean_T = cached_grid(n).antideriv(frame[:, 0, :].T, scale=scale)
+    X = F.T + X0
+    return X, frame, R, mean_T

@@ -26,8 +26,6 @@ always taken in sorted order, so the result does not depend on when the list was
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 from scipy.spatial import cKDTree
 
@@ -62,8 +60,15 @@ class RampLaw:
         self.k, self.dc, self.ds = stiffness / ds, distance, ds
         self.cutoff = distance
 
-    def force_potential(self, d: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def force(self, d: np.ndarray) -> np.ndarray:
+        """F(d), zero beyond the cut-off."""
         gap = self.dc - d
+        np.maximum(gap, 0.0, out=gap)
+        gap *= self.k
+        return gap
+
+    def force_potential(self, d: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        gap = np.maximum(self.dc - d, 0.0)
         return self.k * gap, 0.5 * self.k * gap * gap
 
 
@@ -95,16 +100,29 @@ class ThesisLaw:
             phi += np.where(inside, m * self._tail(lower, outer), 0.0)
         return force, phi
 
+    def force(self, d: np.ndarray) -> np.ndarray:
+        """F(d), zero beyond the cut-off."""
+        return self.force_potential(d)[0]
 
-@dataclass
+
 class ContactResult:
-    """One evaluation: ``force`` g (N, 3) per unit length, ``energy`` U, ``pairs`` active,
-    ``min_distance`` over listed pairs (inf when none is listed)."""
+    """One evaluation: ``force`` g (N, 3) per unit length, ``pairs`` active, ``min_distance``
+    over listed pairs (inf when none is listed) and ``energy`` U (computed when first read: a
+    time step needs only the force)."""
 
-    force: np.ndarray
-    energy: float
-    pairs: int
-    min_distance: float
+    def __init__(self, force: np.ndarray, pairs: int, min_distance: float,
+                 law=None, d2: np.ndarray | None = None, ds: float = 1.0):
+        self.force, self.pairs, self.min_distance = force, pairs, min_distance
+        self._law, self._d2, self._ds = law, d2, ds
+        self._energy = None if pairs else 0.0
+
+    @property
+    def energy(self) -> float:
+        """U = sum over the active pairs, in sorted order, of phi(d) ds^2."""
+        if self._energy is None:
+            d2 = self._d2[self._d2 < self._law.cutoff ** 2]
+            self._energy = float(np.sum(self._law.force_potential(np.sqrt(d2))[1])) * self._ds**2
+        return self._energy
 
 
 class ContactForce:
@@ -118,7 +136,7 @@ class ContactForce:
     skin : Verlet skin in units of the cut-off.
     """
 
-    def __init__(self, contact, n: int, length: float, skin: float = 0.25):
+    def __init__(self, contact, n: int, length: float, skin: float = 0.15):
         self.n, self.ds = int(n), float(length) / n
         if contact.law == "ramp":
             self.law = RampLaw(contact.stiffness, contact.distance * self.ds, self.ds)
@@ -132,39 +150,45 @@ class ContactForce:
         empty = np.zeros(0, dtype=np.intp)
         self._pairs = (empty, empty)
         self._built_at: np.ndarray | None = None
-        # rebuild when some coordinate moved by more than this (Euclidean skin / 2)
-        self._trigger = 0.5 * self.skin / 3**0.5
+        self._trigger = (0.5 * self.skin) ** 2      # rebuild when a node moved by skin / 2
         self.rebuilds = 0
+
+    def _moved(self, X: np.ndarray) -> float:
+        """Largest squared displacement of a node since the last build."""
+        moved = X - self._built_at
+        return float(np.einsum("ij,ij->i", moved, moved).max())
 
     def candidates(self, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The Verlet list (pairs within cut-off + skin at the last build) as index arrays
         (i, j), rebuilt when some node has moved more than half the skin since."""
-        if self._built_at is None or np.max(np.abs(X - self._built_at)) > self._trigger:
+        if self._built_at is None or self._moved(X) > self._trigger:
             pairs = contact_pairs(X, self.cutoff + self.skin, self.exclude)
             self._pairs = (np.ascontiguousarray(pairs[:, 0]), np.ascontiguousarray(pairs[:, 1]))
+            # flat indices of (node, coordinate) for the i-halves, then the j-halves
+            self._slots = (3 * pairs.T.reshape(-1, 1) + np.arange(3)).ravel()
             self._built_at = X.copy()
             self.rebuilds += 1
         return self._pairs
 
     def evaluate(self, X: np.ndarray) -> ContactResult:
-        """Contact force per unit length g (N, 3), potential energy and statistics at X."""
+        """Contact force per unit length g (N, 3), potential energy and statistics at X.
+
+        Every listed pair is evaluated (F = 0 beyond the cut-off) and the pair forces are
+        summed per node with one ``bincount`` in list order: inactive pairs add exact zeros,
+        so the sums are those over the active pairs alone, whatever the list holds.
+        """
         i, j = self.candidates(X)
-        force = np.zeros((self.n, 3))
         if len(i) == 0:
-            return ContactResult(force, 0.0, 0, np.inf)
+            return ContactResult(np.zeros((self.n, 3)), 0, np.inf)
         diff = X.take(i, axis=0)
         diff -= X.take(j, axis=0)
         d2 = np.einsum("ij,ij->i", diff, diff)
-        active = np.flatnonzero(d2 < self.cutoff * self.cutoff)
-        dmin = float(np.sqrt(d2.min()))
-        if len(active) == 0:
-            return ContactResult(force, 0.0, 0, dmin)
-        d = np.sqrt(d2.take(active))
-        magnitude, phi = self.law.force_potential(d)
-        pair_force = diff.take(active, axis=0)
-        pair_force *= (magnitude * (self.ds / d))[:, None]
-        idx = np.concatenate([i.take(active), j.take(active)])
-        weights = np.concatenate([pair_force, -pair_force])
-        for c in range(3):
-            force[:, c] = np.bincount(idx, weights[:, c], minlength=self.n)
-        return ContactResult(force, float(np.sum(phi)) * self.ds**2, int(len(d)), dmin)
+        d = np.sqrt(d2)
+        scale = self.law.force(d)
+        scale *= self.ds
+        scale /= d
+        diff *= scale[:, None]
+        weights = np.concatenate([diff, -diff]).ravel()
+        force = np.bincount(self._slots, weights, minlength=3 * self.n).reshape(self.n, 3)
+        pairs = int(np.count_nonzero(d2 < self.cutoff * self.cutoff))
+        return ContactResult(force, pairs, float(np.sqrt(d2.min())), self.law, d2, self.ds)

@@ -46,7 +46,7 @@ from __future__ import annotations
 import numpy as np
 
 from .. import invariants
-from ..curve import reconstruct, rotate_frame, uniform_twist_gauge
+from ..curve import frames_and_points, rotate_frame, uniform_twist_gauge
 from ..errors import UnstableRun
 from ..spectral import Grid, fft, ifft, irfft, rfft
 from ..twist import circle_material_frame, material_frame
@@ -61,19 +61,28 @@ from .base import (
 )
 
 
+def _squares(z: np.ndarray) -> np.ndarray:
+    """(Re z_0^2, Im z_0^2, Re z_1^2, ...) of a complex array, as one real array."""
+    z = z.view(np.float64)
+    return z * z
+
+
 class TensionSolver:
     """Periodic tension problem (d_ss - V) Lambda = rhs, V = |psi|^2 >= 0, by preconditioned CG.
 
     The SPD form (-d_ss + V) Lambda = -rhs is solved with the Fourier-diagonal preconditioner
-    (-d_ss + <V>).  The initial guess extrapolates the last two solutions linearly in time (or
-    repeats the last one), so that a time step usually needs two or three iterations.  One real
-    FFT and one (batched) inverse per iteration; the preconditioned dot product by Parseval.
+    (-d_ss + <V>).  The initial guess extrapolates the last DEPTH solutions in time (or
+    repeats the last one), so that a time step of the clover needs 1.5 to 3 iterations.  One
+    real FFT and one (batched) inverse per iteration; the preconditioned dot product by
+    Parseval.  ``tol`` bounds the residual relative to the right-hand side: 1e-8 moves the
+    clover's final centreline by 1.3e-7 against 1e-9 (its time-step error is ~1e-3) and saves
+    a third of the iterations.
     """
 
     #: number of earlier solutions the initial guess extrapolates from
     DEPTH = 3
 
-    def __init__(self, grid: Grid, length: float, tol: float = 1e-9, max_iter: int = 300):
+    def __init__(self, grid: Grid, length: float, tol: float = 1e-8, max_iter: int = 300):
         n = grid.n
         self.n, self.tol2, self.max_iter = n, tol * tol, max_iter
         ks = (TWO_PI / length) * grid.kr
@@ -107,46 +116,53 @@ class TensionSolver:
     def solve(self, v: np.ndarray, rhs: np.ndarray, t: float | None = None,
               store: bool = True) -> tuple[np.ndarray, np.ndarray]:
         """(Lambda, Lambda_s) for the current V and rhs; ``store`` records it (time t) for the
-        next initial guess."""
-        n, ks2, w = self.n, self.ks2, self.weights
+        next initial guess.  The iterate is kept as its spectrum only; the preconditioned
+        residual norm sum w_k M_k |r_k|^2 is one dot product of the residual's spectrum, seen as
+        real pairs, with the weights w M repeated."""
+        n, ks2 = self.n, self.ks2
         b = -rhs
-        minv = 1.0 / (ks2 + max(float(np.mean(v)), 1e-12))
+        minv = 1.0 / (ks2 + max(float(v.sum()) / n, 1e-12))
+        wm = np.repeat(self.weights * minv, 2)
         x = self.guess(t)
         xh = rfft(x)
         r = b - irfft(ks2 * xh, n) - v * x
         tol2 = self.tol2 * max(float(b @ b), 1e-300)
         it = 0
         if r @ r > tol2:
-            rh = rfft(r)
-            zh = rh * minv
-            rz = float((rh.conj() * zh).real @ w)
-            ph = zh
             buf = self._buf
+            rh = rfft(r)
+            rz = float(_squares(rh) @ wm)
+            np.multiply(rh, minv, out=buf[0])                 # p = M r
             while True:
                 it += 1
-                buf[0] = ph
-                np.multiply(ks2, ph, out=buf[1])
-                pp = irfft(buf, n)
-                ap = pp[1] + v * pp[0]
+                np.multiply(ks2, buf[0], out=buf[1])
+                pp = irfft(buf, n)                            # p, -p_ss
+                ap = v * pp[0]
+                ap += pp[1]
                 alpha = rz / float(pp[0] @ ap)
-                x += alpha * pp[0]
-                xh += alpha * ph
+                xh += alpha * buf[0]
                 r -= alpha * ap
                 if r @ r <= tol2 or it >= self.max_iter:
                     break
                 rh = rfft(r)
-                zh = rh * minv
-                rz_new = float((rh.conj() * zh).real @ w)
-                ph = zh + (rz_new / rz) * ph
+                rz_new = float(_squares(rh) @ wm)
+                buf[0] *= rz_new / rz                         # p = M r + beta p
+                buf[0] += rh * minv
                 rz = rz_new
         self.iterations = it
+        buf = self._buf
+        buf[0] = xh
+        np.multiply(self.iks, xh, out=buf[1])
+        x, x_s = irfft(buf, n)
         if store:
             if t is not None and t == self.times[0]:
                 self.history[0] = x
             else:
-                self.history = np.concatenate([x[None], self.history[:-1]])
-                self.times = np.concatenate([[np.nan if t is None else t], self.times[:-1]])
-        return x, irfft(self.iks * xh, n)
+                self.history[1:] = self.history[:-1]
+                self.history[0] = x
+                self.times[1:] = self.times[:-1]
+                self.times[0] = np.nan if t is None else t
+        return x, x_s
 
     def state_dict(self) -> dict[str, np.ndarray]:
         return {"tension": self.history.copy(), "tension_times": self.times.copy()}
@@ -375,9 +391,8 @@ class KirchhoffRod:
         """Contact force g on the reconstructed curve, in frame components, filtered, with the
         derivatives the equations need: (g_perp, g_T, D g_perp, d_s g_T)."""
         frame0 = u[self._fr].real.reshape(3, 3)       # orthonormal to truncation error
-        rec = reconstruct(self.length, psi, frame_twist, frame0, u[self._x0].real, order=4)
-        frames = rec.frame
-        res = self.contact.evaluate(rec.X)
+        X, frames = frames_and_points(self.length, psi, frame_twist, frame0, u[self._x0].real)
+        res = self.contact.evaluate(X)
         self.last_contact = res
         if res.pairs == 0:
             zero = np.zeros(self.grid.n)
