@@ -45,12 +45,12 @@ def contact_pairs(X: np.ndarray, cutoff: float, exclude: int) -> np.ndarray:
     Returns an (M, 2) int array sorted by (i, j).  k-d tree query with the cut-off, O(N log N)
     for a rod whose nodes are spread at equal arclength.
     """
-    pairs = cKDTree(X).query_pairs(cutoff, output_type="ndarray")
-    if len(pairs) == 0:
-        return np.zeros((0, 2), dtype=np.intp)
-    pairs = np.sort(pairs, axis=1)
-    pairs = pairs[index_gap(pairs[:, 0], pairs[:, 1], len(X)) > exclude]
-    return pairs[np.lexsort((pairs[:, 1], pairs[:, 0]))]
+    n = len(X)
+    pairs = cKDTree(X).query_pairs(cutoff, output_type="ndarray")     # i < j, in tree order
+    pairs = pairs[index_gap(pairs[:, 0], pairs[:, 1], n) > exclude]
+    key = pairs[:, 0] * n + pairs[:, 1]
+    key.sort()
+    return np.stack(np.divmod(key, n), axis=1)
 
 
 class RampLaw:

@@ -62,6 +62,15 @@ def point_rate(frame: np.ndarray, q0: complex, w0: float) -> np.ndarray:
     return q0.real * frame[1] + q0.imag * frame[2] + w0 * frame[0]
 
 
+def base_rates(frame: np.ndarray, c0: complex, theta0: float, q0: complex, w0: float
+               ) -> np.ndarray:
+    """:func:`frame_rate` and :func:`point_rate` as one (12,) vector (rows T_t, U_t, V_t, X_t)
+    for a layout whose base point follows its base frame."""
+    a, b = c0.real, c0.imag
+    rates = np.array([[0.0, a, b], [-a, 0.0, theta0], [-b, -theta0, 0.0], [w0, q0.real, q0.imag]])
+    return (rates @ frame).ravel()
+
+
 def orthonormalize(frame: np.ndarray) -> np.ndarray:
     """Gram-Schmidt on the rows T, U (V = T x U): the stored base frame drifts at the
     scheme's truncation error; reconstruction uses the nearest orthonormal frame."""

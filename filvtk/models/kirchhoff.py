@@ -53,11 +53,10 @@ from ..twist import circle_material_frame, material_frame
 from .base import (
     TWO_PI,
     Layout,
+    base_rates,
     check_finite,
     filament_fields,
-    frame_rate,
     orthonormalize,
-    point_rate,
 )
 
 
@@ -251,7 +250,8 @@ class KirchhoffRod:
         self._sigma_omega = -(self.C / self.eta2) * self._ks**2
         self._turn_twist = self.turns * ds                     # twist of `turns` turns
         self._k_nyq = ds * (n // 2)
-        self._filter = g.filter_symbol() * self._nyq
+        self._filter = (g.filter_symbol() * self._nyq).astype(complex)   # complex: no casts
+        self._half_sigma_omega = (0.5 * self._sigma_omega).astype(complex)
         self._rev = (-np.arange(n)) % n                        # index of -k
         self._b3 = np.zeros((3, n), dtype=complex)
         self._b4 = np.zeros((4, n), dtype=complex)
@@ -260,6 +260,9 @@ class KirchhoffRod:
         self._m_wi = -1j * self._wi
         self._sigma_wbar, self._sigma_cache = None, None
         self._p3 = np.zeros((3, n), dtype=complex)
+        self._b2 = np.zeros((2, n), dtype=complex)
+        self._b4c = np.zeros((4, n), dtype=complex)
+        self._m_deriv = np.stack([self._iks, self._iks])      # D (row 0 set per call), d_s
 
     def _eta(self, omega_hat: np.ndarray) -> np.ndarray:
         """Angle eta = d_s^{-1}(omega_g - <omega>) from the gauge frame to the uniform one."""
@@ -296,7 +299,7 @@ class KirchhoffRod:
             sigma *= (self.C * wbar - self.A * kb) / self.eta1
             if self.grid.n % 2 == 0:
                 sigma[self.grid.n // 2] = -(self.A / self.eta1) * self._k_nyq**4
-            self._sigma_cache, self._sigma_wbar = sigma, wbar
+            self._sigma_cache, self._sigma_wbar = sigma.astype(complex), wbar
         return self._sigma_cache
 
     def symbol(self, t: float, u: np.ndarray) -> np.ndarray:
@@ -305,15 +308,20 @@ class KirchhoffRod:
 
     def explicit(self, t: float, u: np.ndarray) -> np.ndarray:
         r = self._evaluate(u, t, store=True)
-        f = np.zeros(self.layout.size, dtype=complex)
-        f[self._ps] = (r.psig_t_hat - self._sigma_psi(r.wbar) * u[self._ps]) * self._filter
-        real_part = 0.5 * (r.omega_hat + r.omega_hat[self._rev].conj())   # of omega's spectrum
-        f[self._om] = (r.omega_t_hat - self._sigma_omega * real_part) * self._filter
+        f = np.empty(self.layout.size, dtype=complex)
+        ps, om = f[self._ps], f[self._om]
+        np.multiply(self._sigma_psi(r.wbar), u[self._ps], out=ps)
+        np.subtract(r.psig_t_hat, ps, out=ps)
+        ps *= self._filter
+        oh = r.omega_hat                     # minus the linear part on omega's real part:
+        np.add(oh, oh[self._rev].conj(), out=om)
+        om *= self._half_sigma_omega
+        np.subtract(r.omega_t_hat, om, out=om)
+        om *= self._filter
         f[self._sl] = r.slaving_t
         f[self._ichi] = -(self.C / self.eta2) * r.omega_s[0]
-        frame0 = u[self._fr].real.reshape(3, 3)
-        f[self._fr] = frame_rate(frame0, r.c[0], 0.0).ravel()     # theta(0) = 0
-        f[self._x0] = point_rate(frame0, r.q[0], r.w[0])
+        f[self._fr.start:self._x0.stop] = base_rates(u[self._fr].real.reshape(3, 3), r.c[0], 0.0,
+                                                     r.q[0], r.w[0])     # theta(0) = 0
         return f
 
     # --- the right-hand side -------------------------------------------------------------------
@@ -333,8 +341,10 @@ class KirchhoffRod:
         a = ifft(b4)                   # psi_state, omega + i omega_s, omega_ss + i eta, zeta
         omega, omega_s, omega_ss, zeta = a[1].real, a[1].imag, a[2].real, a[3].real
         slaving = u[self._sl]
-        psi_g = a[0] + zeta * slaving        # gauge frame
+        psi_g = zeta * slaving               # gauge frame
+        psi_g += a[0]
         phase = np.exp(1j * (a[2].imag - a[2, 0].imag))
+        cphase = phase.conj()
         psi = phase * psi_g                  # uniform gauge
         wbar = omega_hat[0].real / n
         ik = self._iks + (wbar - self._turn_twist) * self._inyq      # D -> i Kb
@@ -342,35 +352,46 @@ class KirchhoffRod:
         p3[0] = ik
         np.multiply(ik, ik, out=p3[1])
         np.multiply(p3[1], ik, out=p3[2])
-        d1, d2, d3 = ifft(fft(psi) * p3)     # D psi, D^2 psi, D^3 psi
+        dpsi = ifft(fft(psi) * p3)           # D psi, D^2 psi, D^3 psi
+        d1 = dpsi[0]
         cpsi = psi.conj()
         kappa2 = (psi * cpsi).real.copy()
-        p1, p2 = cpsi * d1, cpsi * d2
+        p12 = cpsi * dpsi[:2]                # conj(psi) D psi, conj(psi) D^2 psi
         e, es = (1j * C) * omega, (1j * C) * omega_s
-        b = -A * p1.real                                             # Re(conj(psi) f)
-        rhs = -C * omega * p1.imag - 2.0 * A * p2.real - A * (d1 * d1.conj()).real
+        b = -A * p12[0].real                                         # Re(conj(psi) f)
+        rhs = p12[0].imag * omega
+        rhs *= -C
+        rhs -= (2.0 * A) * p12[1].real
+        rhs -= A * (d1 * d1.conj()).real                            # A |D psi|^2
         contact = None if self.contact is None else \
             self._contact_terms(u, psi, wbar - self._turn_twist, ik)
         if contact is not None:
             gperp, gt, dgperp, gt_s = contact.terms
-            rhs += (cpsi * gperp).real - gt_s
+            rhs += (cpsi * gperp).real
+            rhs -= gt_s
         lam, lam_s = self.tension.solve(kappa2, rhs, t, store)
         # eta1 q = D f + Lambda psi, eta1 D q = D^2 f + Lambda_s psi + Lambda D psi, eta1 W
-        q = e * d1 - A * d2 + (es + lam) * psi
-        dq = e * d2 - A * d3 + ((1j * C) * omega_ss + lam_s) * psi + (2.0 * es + lam) * d1
+        fq = e * dpsi[:2]                    # e D psi, e D^2 psi
+        fq -= A * dpsi[1:]
+        q, dq = fq
+        q += (es + lam) * psi
+        dq += ((1j * C) * omega_ss + lam_s) * psi
+        dq += (2.0 * es + lam) * d1
         w = lam_s - b
         if contact is not None:
             q += gperp
             dq += dgperp
             w += gt
-        q, dq, w = q / e1, dq / e1, w / e1
-        c = dq + w * psi
+        fq /= e1
+        w /= e1
+        c = w * psi
+        c += dq
         G = (cpsi * dq).imag                                          # Im(conj(psi) c)
-        omega_t = (C / self.eta2) * omega_ss + G
         b3 = self._b3
-        b3[0], b3[1], b3[2] = c, omega_t, G
+        b3[0], b3[2] = c, G
+        np.multiply(omega_ss, C / self.eta2, out=b3[1])
+        b3[1] += G                           # omega_t
         ch, oth, gh = fft(b3)
-        b3 = self._b3
         np.multiply(ik, ch, out=b3[0])
         np.multiply(self._m_wi, oth, out=b3[1])
         b3[1] -= self._inv_ks * gh
@@ -379,13 +400,18 @@ class KirchhoffRod:
         theta = z[1].imag - z[1, 0].imag     # spin of the uniform-gauge frame
         spin = z[1].real - z[1, 0].real
         spin += theta                        # theta + eta_t
-        psig_t = z[0] / phase - (1j * spin) * psi_g
-        slaving_t = (self._slaving * (e * psi - A * d1) / phase - slaving) / self._tau
-        psi_state_t = psig_t - z[2].real * slaving - zeta * slaving_t
-        return _Rates(psi=psi, omega=omega, omega_hat=omega_hat, omega_s=omega_s, wbar=wbar,
-                      kappa2=kappa2, q=q, w=w, c=c, tension=lam, contact=contact,
-                      theta=theta, omega_t_hat=oth, psig_t_hat=fft(psi_state_t),
-                      slaving_t=slaving_t)
+        psig_t = z[0] * cphase
+        psig_t -= (1j * spin) * psi_g
+        slaving_t = e * psi
+        slaving_t -= A * d1
+        slaving_t *= cphase
+        slaving_t *= self._slaving
+        slaving_t -= slaving
+        slaving_t /= self._tau
+        psig_t -= z[2].real * slaving
+        psig_t -= zeta * slaving_t           # the state's psi_t
+        return _Rates(psi, omega, omega_hat, omega_s, wbar, kappa2, q, w, c, lam, contact,
+                      theta, oth, fft(psig_t), slaving_t)
 
     def _contact_terms(self, u, psi, frame_twist, ik):
         """Contact force g on the reconstructed curve, in frame components, filtered, with the
@@ -399,8 +425,14 @@ class KirchhoffRod:
             res.terms = (zero, zero, zero, zero)
             return res
         comp = np.einsum("nij,nj->in", frames, res.force)        # rows g.T, g.U, g.V
-        gh = fft(np.stack([comp[1] + 1j * comp[2], comp[0].astype(complex)])) * self._filter
-        gg = ifft(np.concatenate([gh, gh * np.stack([ik, 1j * self._ks])]))
+        b2, b4 = self._b2, self._b4c
+        b2.real[0], b2.imag[0], b2.real[1] = comp[1], comp[2], comp[0]
+        gh = fft(b2)                        # g_perp, g_T
+        gh *= self._filter
+        b4[:2] = gh
+        self._m_deriv[0] = ik
+        np.multiply(gh, self._m_deriv, out=b4[2:])
+        gg = ifft(b4)
         res.terms = (gg[0], gg[1].real, gg[2], gg[3].real)
         return res
 
@@ -476,6 +508,6 @@ class _Rates:
     __slots__ = ("psi", "omega", "omega_hat", "omega_s", "wbar", "kappa2", "q", "w", "c", "tension",
                  "contact", "theta", "omega_t_hat", "psig_t_hat", "slaving_t")
 
-    def __init__(self, **kw):
-        for k, v in kw.items():
-            setattr(self, k, v)
+    def __init__(self, *values):
+        for name, value in zip(self.__slots__, values, strict=True):
+            setattr(self, name, value)
