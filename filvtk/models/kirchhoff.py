@@ -73,9 +73,9 @@ class TensionSolver:
     (-d_ss + <V>).  The initial guess extrapolates the last DEPTH solutions in time (or
     repeats the last one), so that a time step of the clover needs 1.5 to 3 iterations.  One
     real FFT and one (batched) inverse per iteration; the preconditioned dot product by
-    Parseval.  ``tol`` bounds the residual relative to the right-hand side: 1e-8 moves the
-    clover's final centreline by 1.3e-7 against 1e-9 (its time-step error is ~1e-3) and saves
-    a third of the iterations.
+    Parseval.  ``tol`` bounds the residual relative to the right-hand side: against 1e-9, 1e-8
+    moves the clover's final writhe by 3e-8 (halving dt moves it by ~1e-4) and saves a third
+    of the iterations.
     """
 
     #: number of earlier solutions the initial guess extrapolates from
