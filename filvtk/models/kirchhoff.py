@@ -216,6 +216,7 @@ class KirchhoffRod:
 
             self.contact = ContactForce(contact, n, self.length)
         self.last_contact = None
+        self._last = (None, None, None)      # (t, u, rates) of the last explicit evaluation
         self.tension = TensionSolver(self.grid, self.length)
         self.kappa_max0 = float(np.max(np.abs(mat.psi)))
         self._sigma = np.zeros(lay.size, dtype=complex)
@@ -308,6 +309,7 @@ class KirchhoffRod:
 
     def explicit(self, t: float, u: np.ndarray) -> np.ndarray:
         r = self._evaluate(u, t, store=True)
+        self._last = (t, u.copy(), r)        # fields() of the same state reuses it
         f = np.empty(self.layout.size, dtype=complex)
         ps, om = f[self._ps], f[self._om]
         np.multiply(self._sigma_psi(r.wbar), u[self._ps], out=ps)
@@ -439,7 +441,9 @@ class KirchhoffRod:
     # --- output and guards ---------------------------------------------------------------------
     def fields(self, t: float, u: np.ndarray):
         """Point arrays (material frame), closedness and diagnostics of the rod at time t."""
-        r = self._evaluate(u, t, store=False)
+        last_t, last_u, r = self._last
+        if last_t != t or not np.array_equal(last_u, u):
+            r = self._evaluate(u, t, store=False)
         n, length = self.grid.n, self.length
         chi, _ = self.grid.antideriv(-r.omega, scale=length / TWO_PI)
         chi0 = u[self._ichi].real
