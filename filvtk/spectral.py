@@ -47,7 +47,6 @@ def backend() -> str:
 def _plan(kind: str, shape: tuple, dtype: str, n: int):
     import pyfftw
 
-    pyfftw.interfaces.cache.enable()
     a = pyfftw.empty_aligned(shape, dtype=dtype)
     build = {"fft": pyfftw.builders.fft, "ifft": pyfftw.builders.ifft,
              "rfft": pyfftw.builders.rfft}
