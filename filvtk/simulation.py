@@ -193,12 +193,21 @@ class Simulation:
 
 # --- checkpoints ---------------------------------------------------------------------------
 def save_checkpoint(sim: Simulation, path: Path, frame_time: float) -> None:
-    """Write the exact solver state to ``path`` atomically (HDF5)."""
+    """Write the exact solver state of ``sim`` to ``path`` atomically (HDF5)."""
+    write_checkpoint(path, sim.state_dict(), frame_time)
+
+
+def write_checkpoint(path: Path, state: dict, frame_time: float) -> None:
+    """Write a state from :meth:`Simulation.state_dict` to ``path`` atomically (HDF5).
+
+    ``frame_time`` is the time of the frame the state belongs to (a resumed run keeps the
+    frames up to it).  Pure: it needs no Simulation, so the background writer of :func:`run`
+    calls it on the state the run sent it.
+    """
     import h5py
 
     from .output.atomic import atomic_path
 
-    state = sim.state_dict()
     with atomic_path(path) as tmp:
         with h5py.File(tmp, "w") as h5:
             h5.attrs["scene_key"] = state["scene_key"]
@@ -248,9 +257,14 @@ def run(scene, out: str | Path, resume: bool = False, progress: bool | None = No
     the checkpoint are dropped and computed again.  An unstable run raises
     :class:`~filvtk.errors.UnstableRun` after the frames up to the last good one, and the last
     good checkpoint, are on disk.
+
+    The files are written by a background process while the run steps on
+    (:mod:`filvtk.output.background`; ``FILVTK_BACKGROUND_OUTPUT=0`` writes them in this
+    process); either way every frame and checkpoint is on disk when this returns.
     """
     from . import __version__
     from .output import OutputWriter
+    from .output.background import background_writer
 
     out = Path(out)
     sim = Simulation(scene, progress=progress)
@@ -266,13 +280,13 @@ def run(scene, out: str | Path, resume: bool = False, progress: bool | None = No
                           tube_radius=scene.output.tube_radius,
                           tube_sides=scene.output.tube_sides, version=__version__,
                           resume_time=resume_time)
-    with writer:
+    with background_writer(writer) as output:     # writes in another process where it can
         for frame in sim.frames():
             if resume_time is not None and frame.time <= resume_time + 1e-9:
                 continue
-            writer.write(frame)
+            output.write(frame)
             written += 1
             index = round(frame.time / scene.output.every)
             if index % frames_per_ckpt == 0 or sim.step >= sim.total_steps or sim.message:
-                save_checkpoint(sim, ckpt, frame.time)
+                output.checkpoint(ckpt, sim.state_dict(), frame.time)
     return RunResult(out, written, sim.step - steps0, sim.time, sim.wall_time, sim.message)

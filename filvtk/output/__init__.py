@@ -18,6 +18,18 @@ of the write); ``state.h5`` and the csv are fsynced at close, and ``fsync=True``
 per-file fsync.  Per frame the writer costs about 2 ms for one 256-node filament (16 sides),
 linear in the number of nodes; writing goes through no VTK object (VTK and pyvista are imported
 only for the "vtkhdf" format).
+
+One writer per folder: the writer holds an exclusive lock on ``DIR/.filvtk.lock`` from its
+start to :meth:`OutputWriter.close` (:mod:`.lock`); a second writer waits up to 10 s for it,
+then fails with a SceneError.
+
+``filvtk run`` does not write in its own process: it builds the OutputWriter (so bad folders and
+formats, and the truncation of a resumed run, happen before the first step), then hands it to a
+child process, :class:`~.background.BackgroundWriter`, which writes the frames and checkpoints
+the run sends it, in order, while the run steps on (:mod:`.background`; on the clover this takes
+the files, the checkpoints and matplotlib's import, 0.64 s of 5.65 s, off the stepping's path;
+the run still waits for the final plot).  ``FILVTK_BACKGROUND_OUTPUT=0`` writes in the run's
+process instead.
 """
 
 from __future__ import annotations
@@ -31,11 +43,13 @@ from pathlib import Path
 from ..errors import SceneError
 from ..frame import Frame
 from .atomic import atomic_path, atomic_write_bytes, atomic_write_text
+from .lock import FolderLock
 
 __all__ = [
     "FORMATS", "OutputWriter", "RunData", "read_run", "centerline_polydata", "tube_polydata",
     "PolyMesh", "centerline_mesh", "tube_mesh", "write_mesh", "PVDWriter", "StateWriter",
     "DiagnosticsWriter", "atomic_path", "atomic_write_bytes", "atomic_write_text",
+    "FolderLock", "BackgroundWriter", "SyncWriter", "background_writer",
 ]
 
 #: the values allowed in ``output.formats``
@@ -46,7 +60,8 @@ FORMATS = ("pvd", "h5", "vtkhdf")
 _LAZY = {"RunData": "reader", "read_run": "reader", "centerline_polydata": "vtk_series",
          "tube_polydata": "vtk_series", "PolyMesh": "mesh", "centerline_mesh": "mesh",
          "tube_mesh": "mesh", "write_mesh": "vtp", "PVDWriter": "vtp", "StateWriter": "h5",
-         "DiagnosticsWriter": "diagnostics"}
+         "DiagnosticsWriter": "diagnostics", "BackgroundWriter": "background",
+         "SyncWriter": "background", "background_writer": "background"}
 
 
 def __getattr__(name: str):
@@ -73,12 +88,15 @@ class OutputWriter:
     fsync : also fsync every ``.vtp`` and ``.pvd`` before its rename (durable against power
         loss frame by frame; costs 0.3 to 5 ms per file).  ``state.h5`` and the csv are fsynced
         at close either way.
+    lock_timeout : seconds to wait for another writer of the same folder to close (see
+        :mod:`.lock`: the folder is locked from here until :meth:`close`)
 
     Raises
     ------
     SceneError
-        ``key="--out"`` when the folder cannot be created or written; ``key="output.formats"``
-        for an unknown format.
+        ``key="--out"`` when the folder cannot be created or written, or another run still
+        writes it after ``lock_timeout`` seconds; ``key="output.formats"`` for an unknown
+        format.
 
     Examples
     --------
@@ -90,7 +108,8 @@ class OutputWriter:
     def __init__(self, out_dir: str | os.PathLike, scene_text: str,
                  formats: Sequence[str] = ("pvd", "h5"), tube_radius: float = 0.07,
                  tube_sides: int = 16, version: str = "0.1.0",
-                 resume_time: float | None = None, fsync: bool = False):
+                 resume_time: float | None = None, fsync: bool = False,
+                 lock_timeout: float = 10.0):
         unknown = [f for f in formats if f not in FORMATS]
         if unknown:
             raise SceneError(f"unknown output format {unknown[0]!r}; allowed: "
@@ -105,10 +124,15 @@ class OutputWriter:
         self.fsync = fsync
         try:
             self.dir.mkdir(parents=True, exist_ok=True)
-            atomic_write_text(self.dir / "scene.toml", scene_text)
-            self._setup_series(resume_time)
-            self._setup_state(resume_time)
-            self.diagnostics = DiagnosticsWriter(self.dir, resume_time)
+            self._lock = FolderLock(out_dir, lock_timeout)
+            try:
+                atomic_write_text(self.dir / "scene.toml", scene_text)
+                self._setup_series(resume_time)
+                self._setup_state(resume_time)
+                self.diagnostics = DiagnosticsWriter(self.dir, resume_time)
+            except BaseException:
+                self._lock.release()
+                raise
         except OSError as err:
             raise SceneError(f"cannot create or write the output folder "
                              f"({err.strerror or err})", key="--out", value=str(out_dir)) from err
@@ -181,11 +205,24 @@ class OutputWriter:
         if self._closed:
             return
         self._closed = True
-        if self.state is not None:
-            self.state.close()
-        self.diagnostics.close()
-        for writer in self.vtkhdf:
-            writer.close()
+        try:
+            if self.state is not None:
+                self.state.close()
+            self.diagnostics.close()
+            for writer in self.vtkhdf:
+                writer.close()
+        finally:
+            self._lock.release()
+
+    def detach(self) -> None:
+        """Hand the writer over to a process forked from this one (:mod:`.background`).
+
+        Closes this process's descriptor of the folder's lock (the lock stays held through the
+        forked process's copy) and refuses any further :meth:`write` here; :meth:`close` here
+        becomes a no-op.  Call it in the parent, after the fork.
+        """
+        self._closed = True
+        self._lock.release()
 
     def __enter__(self) -> OutputWriter:
         return self

@@ -1,0 +1,328 @@
+"""Write the output folder in a background process while the run keeps stepping.
+
+:func:`run <filvtk.simulation.run>` hands its frames and checkpoints to a
+:class:`BackgroundWriter`: the :class:`~filvtk.output.OutputWriter` is built in the run's
+process (so a bad folder or format fails at once, and a resumed run's folder is truncated before
+the first step), then a child process forked from it owns the writer and writes what the run
+sends it through a pipe, strictly in order: a checkpoint reaches the disk only after every frame
+before it, as a resumed run requires.  The child also imports matplotlib at its start, so that
+neither the frames' files, nor the checkpoints, nor that import are on the stepping's critical
+path; only the final ``diagnostics.png`` is (the run waits for it at the end, 0.3 s on the
+clover).  The run's process builds each frame and pickles it into the pipe (about 30 us for a
+256-node rod); when the child falls behind by :data:`INBOX_SIZE` messages and a full pipe, the
+run waits for it.
+
+An error in the child (a full disk, say) is sent back and raised in the run's process, with its
+own type, at the next frame or checkpoint sent or at :meth:`BackgroundWriter.close`.  The child
+ignores SIGINT (Ctrl-C reaches the whole process group; the run closes the writer, which then
+finishes what it was sent).  If the run's process dies, the child writes what it already
+received, closes the writer and exits; it holds the folder's lock (:mod:`.lock`) until then,
+so a ``--resume`` waits for it.
+
+:func:`background_writer` picks the writer: the background one on Linux (which can fork) when
+the calling process has a single thread, else a :class:`SyncWriter` with the same API that
+writes in the calling process; also when ``FILVTK_BACKGROUND_OUTPUT=0`` is set, or when the
+fork fails.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import os
+import pickle
+import queue
+import signal
+import sys
+import threading
+import traceback
+from contextlib import suppress
+from pathlib import Path
+
+from ..frame import Frame
+from . import OutputWriter
+from .vtp import TIME_TOL
+
+__all__ = ["ENV_VAR", "background_available", "background_writer", "BackgroundWriter",
+           "SyncWriter"]
+
+#: set to "0" to write in the run's own process
+ENV_VAR = "FILVTK_BACKGROUND_OUTPUT"
+
+
+def background_available() -> bool:
+    """Whether :func:`background_writer` forks: on Linux, from a process with one thread (a
+    fork copies no other thread, so a lock one of them holds would never be released in the
+    child: a Jupyter kernel writes in its own process), unless ``FILVTK_BACKGROUND_OUTPUT=0``."""
+    return (sys.platform == "linux" and threading.active_count() == 1
+            and os.environ.get(ENV_VAR, "1").strip() != "0")
+
+
+def background_writer(writer: OutputWriter, background: bool | None = None):
+    """The writer :func:`~filvtk.simulation.run` uses for ``writer``'s folder.
+
+    Parameters
+    ----------
+    writer : a freshly opened OutputWriter (nothing written through it yet)
+    background : force the choice; None: :func:`background_available`
+
+    Returns
+    -------
+    BackgroundWriter | SyncWriter
+        a BackgroundWriter owning ``writer`` or, when not in the background (or the fork
+        fails), a SyncWriter around it.
+    """
+    if background is None:
+        background = background_available()
+    if background:
+        try:
+            return BackgroundWriter(writer)
+        except OSError:                   # no fork (out of memory or processes): write here
+            pass
+    return SyncWriter(writer)
+
+
+class _ClosedOnExit:
+    """``with writer:`` calls ``writer.close()``; an exception in the block stays the one
+    raised (a failure to close is added to it as a note)."""
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, exc_type, exc, tb) -> None:
+        if exc is None:
+            self.close()
+            return
+        try:                              # keep the run's own exception (e.g. UnstableRun)
+            self.close()
+        except Exception as err:
+            if hasattr(exc, "add_note"):  # Python >= 3.11
+                exc.add_note(f"closing the output writer failed too: "
+                             f"{type(err).__name__}: {err}")
+
+
+class SyncWriter(_ClosedOnExit):
+    """Write frames and checkpoints in the calling process, at once.
+
+    Parameters
+    ----------
+    writer : the OutputWriter to write through (closed by :meth:`close`)
+    """
+
+    def __init__(self, writer: OutputWriter):
+        self.writer = writer
+        self.dir = writer.dir
+
+    @property
+    def n_frames(self) -> int:
+        """The number of frames in the folder."""
+        return self.writer.n_frames
+
+    @property
+    def last_time(self) -> float:
+        """The time of the last frame in the folder (-inf for none)."""
+        return self.writer.last_time
+
+    def write(self, frame: Frame) -> bool:
+        """:meth:`OutputWriter.write`."""
+        return self.writer.write(frame)
+
+    def checkpoint(self, path: str | os.PathLike, state: dict, frame_time: float) -> None:
+        """Write a checkpoint now (:func:`~filvtk.simulation.write_checkpoint`)."""
+        from ..simulation import write_checkpoint
+
+        write_checkpoint(Path(path), state, frame_time)
+
+    def close(self) -> None:
+        """:meth:`OutputWriter.close` (idempotent)."""
+        self.writer.close()
+
+
+class BackgroundWriter(_ClosedOnExit):
+    """Write frames and checkpoints in a child process forked now, in the order they are sent.
+
+    Parameters
+    ----------
+    writer : a freshly opened OutputWriter; the child owns it from now on (this process
+        never touches its files again, see :meth:`OutputWriter.detach`)
+
+    Raises
+    ------
+    OSError
+        When the child cannot be started (``writer`` is then still usable here).
+
+    Notes
+    -----
+    ``n_frames`` and ``last_time`` count the frames sent, which the child writes unless it
+    reports an error.
+    """
+
+    def __init__(self, writer: OutputWriter):
+        ctx = multiprocessing.get_context("fork")
+        self.dir, self.n_frames, self.last_time = writer.dir, writer.n_frames, writer.last_time
+        self._conn, child_conn = ctx.Pipe()
+        self._process = ctx.Process(target=_serve, args=(writer, child_conn, self._conn),
+                                    name=f"filvtk-writer {writer.dir}")
+        blocked = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+        try:                              # no Ctrl-C in the child before it ignores it
+            self._process.start()
+        except BaseException:
+            self._conn.close()
+            raise
+        finally:
+            child_conn.close()
+            signal.pthread_sigmask(signal.SIG_SETMASK, blocked)
+        writer.detach()
+        self._closed = False
+        self._broken = False          # a send was interrupted: the pipe is out of step
+
+    @property
+    def pid(self) -> int:
+        """The process id of the writer process."""
+        return self._process.pid
+
+    def write(self, frame: Frame) -> bool:
+        """Send a frame to be written; False (nothing sent) for a frame whose time is not after
+        the last one's, as :meth:`OutputWriter.write` decides.
+
+        Raises
+        ------
+        Exception
+            An error the child reported (e.g. OSError for a full disk), with its own type.
+        """
+        if self._closed:
+            raise RuntimeError("BackgroundWriter.write after close()")
+        if frame.time <= self.last_time + TIME_TOL:
+            return False
+        self._send(("frame", frame))
+        self.last_time = frame.time
+        self.n_frames += 1
+        return True
+
+    def checkpoint(self, path: str | os.PathLike, state: dict, frame_time: float) -> None:
+        """Send a checkpoint, written once every frame sent before it is on disk.
+
+        ``state`` as from :meth:`Simulation.state_dict <filvtk.simulation.Simulation.state_dict>`
+        (it is pickled now: later steps do not change what is written).
+        """
+        if self._closed:
+            raise RuntimeError("BackgroundWriter.checkpoint after close()")
+        self._send(("checkpoint", Path(path), state, frame_time))
+
+    def close(self) -> None:
+        """Let the child write everything sent, close the OutputWriter (final plot, fsync) and
+        exit; raise its error if it had one (idempotent)."""
+        if self._closed:
+            return
+        self._closed = True
+        try:
+            if not self._broken:
+                self._send(("close",))
+                self._receive()           # ("closed",), or the error raised
+        finally:
+            self._conn.close()            # the child stops at the end of what it got
+            self._process.join()
+
+    # --- the pipe ------------------------------------------------------------------------------
+    def _send(self, message: tuple) -> None:
+        if self._conn.poll():             # the child reported an error: stop now
+            self._receive()
+        try:
+            self._conn.send(message)
+        except (BrokenPipeError, ConnectionResetError):
+            self._broken = True           # the child is gone: its error is in the pipe
+            self._receive()
+        except BaseException:             # e.g. Ctrl-C in mid-message
+            self._broken = True
+            raise
+
+    def _receive(self) -> tuple:
+        """The child's next message; its error raised; EOF raised as RuntimeError."""
+        try:
+            message = self._conn.recv()
+        except (EOFError, OSError):
+            self._process.join()
+            raise RuntimeError(f"the background writer of {self.dir} exited unexpectedly "
+                               f"(exit code {self._process.exitcode})") from None
+        if message[0] == "error":
+            self._broken = True
+            _, error, text = message
+            raise error from _ChildTraceback(text)
+        return message
+
+
+class _ChildTraceback(Exception):
+    """The traceback of an error in the writer process, as text (the cause of the re-raise)."""
+
+    def __str__(self) -> str:
+        return "\n" + self.args[0]
+
+
+# --- the child -----------------------------------------------------------------------------
+#: messages the child takes off the pipe ahead of writing them.  The pipe alone holds about
+#: 200 kB (5 frames of a 256-node rod): while the child imports matplotlib (0.3 s) it would fill
+#: and stall the run (by 0.18 s on the clover), so a thread empties it into this queue.
+INBOX_SIZE = 64
+
+
+def _serve(writer: OutputWriter, conn, parent_conn) -> None:
+    """The writer process: write what arrives, in order, until "close" or the end of the pipe."""
+    parent_conn.close()                   # else the pipe never ends when the parent dies
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
+    inbox: queue.Queue[bytes | None] = queue.Queue(INBOX_SIZE)
+    threading.Thread(target=_fill_inbox, args=(conn, inbox), name="filvtk-writer-inbox",
+                     daemon=True).start()
+    _import_plotting()
+    try:
+        while (data := inbox.get()) is not None:
+            message = pickle.loads(data)
+            kind = message[0]
+            if kind == "frame":
+                writer.write(message[1])
+            elif kind == "checkpoint":
+                from ..simulation import write_checkpoint
+
+                write_checkpoint(*message[1:])
+            elif kind == "close":
+                writer.close()
+                with suppress(OSError):   # the parent stopped waiting (a second Ctrl-C)
+                    conn.send(("closed",))
+                return
+            else:
+                raise RuntimeError(f"unknown message {kind!r} to the background writer")
+        writer.close()                    # the parent is gone: keep what it sent
+    except BaseException as exc:          # noqa: B036 (everything goes back to the parent)
+        with suppress(Exception):
+            writer.close()
+        _report(conn, exc)
+        raise SystemExit(1) from None
+
+
+def _fill_inbox(conn, inbox: queue.Queue) -> None:
+    """Move the pipe's messages (pickled) into ``inbox``, then None at the end of the pipe."""
+    while True:
+        try:
+            data = conn.recv_bytes()
+        except (EOFError, OSError):
+            inbox.put(None)
+            return
+        inbox.put(data)
+
+
+def _import_plotting() -> None:
+    """Import what ``diagnostics.png`` needs now, while the parent steps (0.3 s)."""
+    with suppress(ImportError):
+        import matplotlib.backends.backend_agg  # noqa: F401
+        import matplotlib.figure  # noqa: F401
+
+
+def _report(conn, exc: BaseException) -> None:
+    """Send ``exc`` to the parent: itself if it pickles, else a RuntimeError with its text."""
+    text = "".join(traceback.format_exception(type(exc), exc, exc.__traceback__))
+    try:
+        pickle.loads(pickle.dumps(exc))
+    except Exception:
+        exc = RuntimeError(f"{type(exc).__name__}: {exc}")
+    with suppress(OSError):               # the parent may be gone
+        conn.send(("error", exc, text))
+
