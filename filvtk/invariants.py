@@ -69,15 +69,23 @@ def writhe(X, T=None, L: float | None = None, kink_correction: bool = True) -> f
         L = length(X) if L is None else L
         D = np.asarray(T, dtype=float) * (L / TWO_PI)
     Xc = X - X.mean(axis=0)
+    # numerator_ij = (X_i - X_j) . (D_i x D_j) and d2_ij = |X_i - X_j|^2, each one product:
+    # rows [X_i x D_i, D_i] . [D_j, X_j x D_j] and [X_i, |X_i|^2, 1] . [-2 X_j, 1, |X_j|^2]
     XD = np.cross(Xc, D)
     sq = np.einsum("ij,ij->i", Xc, Xc)
+    left_n, right_n = np.hstack([XD, D]), np.hstack([D, XD]).T
+    left_d = np.hstack([Xc, sq[:, None], np.ones((n, 1))])
+    right_d = np.vstack([-2.0 * Xc.T, np.ones((1, n)), sq[None, :]])
     total = 0.0
     for i0, i1 in _row_blocks(n, n):
-        numerator = XD[i0:i1] @ D.T + D[i0:i1] @ XD.T
-        d2 = sq[i0:i1, None] + sq[None, :] - 2.0 * (Xc[i0:i1] @ Xc.T)
+        numerator = left_n[i0:i1] @ right_n
+        d2 = left_d[i0:i1] @ right_d
         rows = np.arange(i0, i1)
         d2[rows - i0, rows] = np.inf
-        total += float(np.sum(numerator / (d2 * np.sqrt(d2))))
+        r = np.sqrt(d2)
+        r *= d2
+        numerator /= r
+        total += float(numerator.sum())
     wr = total * h * h / (2.0 * TWO_PI)
     if kink_correction:
         g = cached_grid(n)

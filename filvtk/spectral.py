@@ -57,10 +57,17 @@ def _plan(kind: str, shape: tuple, dtype: str, n: int):
                        overwrite_input=False)
 
 
+_PLANS: dict[tuple, object] = {}     # (kind, shape, n) -> plan: one lookup per call
+
+
 def _run(kind: str, x: np.ndarray, n: int, dtype: str) -> np.ndarray:
-    x = np.asarray(x, dtype=dtype)
-    plan = _plan(kind, x.shape, dtype, n)
-    plan.input_array[...] = x
+    if not isinstance(x, np.ndarray):
+        x = np.asarray(x, dtype=dtype)
+    key = (kind, x.shape, n)
+    plan = _PLANS.get(key)
+    if plan is None:
+        plan = _PLANS[key] = _plan(kind, x.shape, dtype, n)
+    plan.input_array[...] = x            # casts to the plan's dtype
     return plan().copy()
 
 
