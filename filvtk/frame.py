@@ -10,6 +10,24 @@ import numpy as np
 POINT_ARRAYS = ("curvature", "kappa1", "kappa2", "twist", "arclength", "tangent", "velocity")
 
 
+class Deferred:
+    """Diagnostics computed when a frame is resolved (:meth:`Frame.resolve`), not when it is made.
+
+    ``fn(*args)`` returns a dict holding the values of ``names``; a model puts the same Deferred
+    under each of those names, so the columns keep their order.  :func:`filvtk.run` hands its
+    frames unresolved to the background writer, which resolves them, so that an O(N^2)
+    diagnostic such as the writhe costs the stepping nothing.  ``fn`` and ``args`` must pickle
+    (a module-level function and arrays).
+    """
+
+    def __init__(self, names, fn, *args):
+        self.names, self.fn, self.args = tuple(names), fn, args
+
+    def __call__(self) -> dict:
+        values = self.fn(*self.args)
+        return {name: values[name] for name in self.names}
+
+
 @dataclass
 class Frame:
     """State of all filaments at one output time.
@@ -23,7 +41,9 @@ class Frame:
         (N,), ``tangent``, ``velocity`` (N, 3), and ``contact_force`` (N, 3) when contact is on)
     closed : per filament, True for a closed loop, False for a z-periodic (open) piece
     diagnostics : scalars or per-filament lists (``length`` always; ``energy``,
-        ``total_twist``, ``writhe``, ``link``, ``min_separation`` where the model defines them)
+        ``total_twist``, ``writhe``, ``link``, ``min_separation`` where the model defines them);
+        :class:`Deferred` placeholders until :meth:`resolve` (a Simulation's frames come
+        resolved unless asked otherwise)
     """
 
     time: float
@@ -31,6 +51,13 @@ class Frame:
     filaments: list[dict[str, np.ndarray]]
     closed: tuple[bool, ...]
     diagnostics: dict[str, float | list[float]] = field(default_factory=dict)
+
+    def resolve(self) -> Frame:
+        """Compute the :class:`Deferred` diagnostics in place (idempotent); returns the frame."""
+        pending = {id(v): v for v in self.diagnostics.values() if isinstance(v, Deferred)}
+        for deferred in pending.values():
+            self.diagnostics.update(deferred())
+        return self
 
     def to_pyvista(self, tube: bool = False, radius: float = 0.07, sides: int = 16):
         """The centerline (or, with ``tube=True``, the tube surface) as ``pyvista.PolyData``."""

@@ -118,10 +118,12 @@ class Simulation:
     def time(self) -> float:
         return self.stepper.nsteps * self.dt
 
-    def frame(self) -> Frame:
-        """The frame at the current time."""
+    def frame(self, resolve: bool = True) -> Frame:
+        """The frame at the current time (``resolve=False``: its :class:`~filvtk.frame.Deferred`
+        diagnostics left to the consumer, e.g. the background writer of :func:`run`)."""
         filaments, closed, diagnostics = self.model.fields(self.time, self.stepper.u)
-        return Frame(self.time, self.step, filaments, closed, diagnostics)
+        frame = Frame(self.time, self.step, filaments, closed, diagnostics)
+        return frame.resolve() if resolve else frame
 
     def state_dict(self) -> dict:
         """Everything needed for an exact restart (the stepper's multistep history)."""
@@ -156,8 +158,9 @@ class Simulation:
             if bar is not None:
                 bar.update(n)
 
-    def frames(self):
-        """Yield a Frame at t = 0 (unless resumed past it) and at every output time.
+    def frames(self, resolve: bool = True):
+        """Yield a Frame at t = 0 (unless resumed past it) and at every output time (resolved
+        unless ``resolve=False``, see :meth:`frame`).
 
         Raises :class:`~filvtk.errors.UnstableRun` when the run becomes unstable; stops early
         (with ``self.message`` set) when the physics ends the run (e.g. extinction).
@@ -172,7 +175,7 @@ class Simulation:
         try:
             if self.step == 0:
                 self.model.check(0.0, self.stepper.u, self.dt)
-                yield self.frame()
+                yield self.frame(resolve)
             while self.step < self.total_steps:
                 nxt = (self.step // self.steps_per_frame + 1) * self.steps_per_frame
                 try:
@@ -180,11 +183,11 @@ class Simulation:
                 except RunEnded as end:
                     self.message = str(end)
                     if end.state_valid:
-                        yield self.frame()
+                        yield self.frame(resolve)
                     return
                 if bar is not None:
                     bar.set_postfix_str(f"t={self.time:.4g}/{self.scene.end:g}", refresh=False)
-                yield self.frame()
+                yield self.frame(resolve)
         finally:
             self.wall_time += _time.perf_counter() - start
             if bar is not None:
@@ -281,7 +284,7 @@ def run(scene, out: str | Path, resume: bool = False, progress: bool | None = No
                           tube_sides=scene.output.tube_sides, version=__version__,
                           resume_time=resume_time)
     with background_writer(writer) as output:     # writes in another process where it can
-        for frame in sim.frames():
+        for frame in sim.frames(resolve=False):     # the writer resolves them
             if resume_time is not None and frame.time <= resume_time + 1e-9:
                 continue
             output.write(frame)

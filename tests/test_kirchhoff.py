@@ -248,3 +248,27 @@ def test_examples_reach_the_thesis_shapes(example_run):
         assert lobes(X) == 3 and thin < 0.25 * longest and longest < 1.3 * middle
     else:                                         # interwound strands, elongated, two end loops
         assert lobes(X) == 2 and longest > 3 * middle
+
+
+# --- deferred diagnostics ------------------------------------------------------------------------
+def test_writhe_and_separation_are_deferred_to_the_writer_and_resolve_in_place():
+    """run() hands frames over unresolved: the O(N^2) diagnostics are computed (in the writer
+    process) when resolved, in their column order, equal to computing them at once."""
+    import pickle
+
+    from filvtk.frame import Deferred
+
+    sim = Simulation(rod_scene(points=64, dt=1e-3, end=0.2, eta1=20.0, eta2=20.0,
+                               profile="localized", perturbation=(2, 0.05)), progress=False)
+    sim.advance(100)
+    lazy = sim.frame(resolve=False)
+    names = list(lazy.diagnostics)
+    deferred = [n for n, v in lazy.diagnostics.items() if isinstance(v, Deferred)]
+    assert deferred == ["writhe", "link", "min_separation"]
+    shipped = pickle.loads(pickle.dumps(lazy)).resolve()       # as the writer process gets it
+    d, fil = shipped.diagnostics, shipped.filaments[0]
+    assert list(d) == names
+    assert d["writhe"] == invariants.writhe(fil["X"], fil["tangent"], sim.model.length)
+    assert d["link"] == d["total_twist"] + d["writhe"] and abs(d["writhe"]) > 1e-3
+    assert d["min_separation"] == invariants.min_nonlocal_distance(fil["X"], sim.model.exclude)
+    assert sim.frame().diagnostics == d                          # resolved by default

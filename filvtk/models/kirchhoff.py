@@ -48,6 +48,7 @@ import numpy as np
 from .. import invariants
 from ..curve import frames_and_points, rotate_frame, uniform_twist_gauge
 from ..errors import UnstableRun
+from ..frame import Deferred
 from ..spectral import Grid, fft, ifft, irfft, rfft
 from ..twist import circle_material_frame, material_frame
 from .base import (
@@ -466,9 +467,10 @@ class KirchhoffRod:
             diag["contact_energy"] = r.contact.energy
             diag["contact_pairs"] = float(r.contact.pairs)
         tw = invariants.total_twist(r.omega, length)
-        wr = invariants.writhe(fil["X"], fil["tangent"], length)
-        diag.update({"total_twist": tw, "writhe": wr, "link": tw + wr,
-                     "min_separation": invariants.min_nonlocal_distance(fil["X"], self.exclude),
+        geometry = Deferred(("writhe", "link", "min_separation"), _geometry_diagnostics,
+                            fil["X"], fil["tangent"], length, self.exclude, tw)
+        diag.update({"total_twist": tw, "writhe": geometry, "link": geometry,
+                     "min_separation": geometry,
                      "max_curvature": float(np.sqrt(r.kappa2.max())),
                      "max_tension": float(np.abs(r.tension).max()),
                      "closure_error": float(closure)})
@@ -495,6 +497,13 @@ class KirchhoffRod:
 
     def load_state(self, state: dict) -> None:
         self.tension.load_state(state)
+
+
+def _geometry_diagnostics(X, tangent, length, exclude, twist) -> dict:
+    """The O(N^2) diagnostics of a frame (deferred: see :class:`filvtk.frame.Deferred`)."""
+    wr = invariants.writhe(X, tangent, length)
+    return {"writhe": wr, "link": twist + wr,
+            "min_separation": invariants.min_nonlocal_distance(X, exclude)}
 
 
 def _initial_frame(spec, curve, source):

@@ -181,6 +181,7 @@ class OutputWriter:
             raise RuntimeError("OutputWriter.write after close()")
         if frame.time <= self.last_time + TIME_TOL:
             return False
+        frame.resolve()
         if self.centerline is not None:
             center = centerline_mesh(frame)
             self.centerline.write(center, frame.time)
