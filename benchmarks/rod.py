@@ -2,9 +2,10 @@
 cost of the self-contact force.
 
 1. ``full_run``: wall and CPU time of ``filvtk.run`` on examples/clover.toml (t = 0 .. 12,
-   dt = 0.00125, output every 0.1: centerline, tube, state.h5, diagnostics), and the time per
-   step of the stepper alone.  Target: <= 5 s (PyElastica needs about 40 s per simulated time
-   unit for its plectoneme example on this machine).
+   dt = 0.00125, output every 0.1: centerline, tube, state.h5, diagnostics; median of 3
+   runs), and the time per step of the stepper alone.  Target: <= 5 s (PyElastica needs about
+   40 s per simulated time unit for its plectoneme example on this machine).  CPU time is the
+   run's process only: the background writer process works on the other core.
 2. ``dt_sweep``: the clover run without output at dt = 0.00125 ... 0.01, with the scene's scheme
    and with SBDF2 and SBDF1; a run "reaches the same final state" when its final writhe is
    within 0.02 and its final centreline within 0.05 (largest distance between corresponding
@@ -39,13 +40,18 @@ ROOT = Path(__file__).resolve().parents[1]
 CLOVER = ROOT / "examples" / "clover.toml"
 
 
-def full_run() -> dict:
-    """filvtk.run of the clover example with all output, and the stepper's cost per step."""
-    scene = load_scene(CLOVER)
-    with tempfile.TemporaryDirectory() as out:
-        wall, cpu = time.perf_counter(), time.process_time()
-        result = run(scene, out, progress=False)
-        wall, cpu = time.perf_counter() - wall, time.process_time() - cpu
+def full_run(repeats: int = 3) -> dict:
+    """filvtk.run of the clover example with all output (``repeats`` times: this machine's
+    speed drifts by 10-20 % from minute to minute, so the median is the measure), and the
+    stepper's cost per step in self-contact."""
+    walls, cpus = [], []
+    for _ in range(repeats):
+        scene = load_scene(CLOVER)
+        with tempfile.TemporaryDirectory() as out:
+            wall, cpu = time.perf_counter(), time.process_time()
+            result = run(scene, out, progress=False)
+            walls.append(time.perf_counter() - wall)
+            cpus.append(time.process_time() - cpu)
     sim = Simulation(load_scene(CLOVER, overrides={"time.end": 4.0}), progress=False)
     for _ in range(2400):                   # into self-contact (t = 3)
         sim.stepper.step()
@@ -53,9 +59,10 @@ def full_run() -> dict:
     for _ in range(400):
         sim.stepper.step()
     per_step = (time.process_time() - start) / 400
-    return {"wall_s": wall, "cpu_s": cpu, "steps": result.steps, "frames": result.frames,
-            "stepper_us_per_step_in_contact": 1e6 * per_step, "target_s": 5.0,
-            "meets_target": wall <= 5.0}
+    wall = float(np.median(walls))
+    return {"wall_s": wall, "wall_s_runs": walls, "cpu_s_runs": cpus, "steps": result.steps,
+            "frames": result.frames, "stepper_us_per_step_in_contact": 1e6 * per_step,
+            "target_s": 5.0, "meets_target": wall <= 5.0}
 
 
 def final_state(dt: float, scheme: str | None = None) -> dict:

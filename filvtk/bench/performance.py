@@ -28,6 +28,8 @@ import tempfile
 import time
 from pathlib import Path
 
+import numpy as np
+
 from ..scene import load_scene
 from .common import build, write_json
 from .models import EXAMPLES
@@ -132,14 +134,18 @@ def output_cost(sim, scene) -> dict:
             "per_step_amortized": (t2 - t0) / sim.steps_per_frame}
 
 
-def _full_run(scene) -> float:
-    """Seconds of ``filvtk.run`` of the whole example (with its output) into a temp folder."""
+def _full_run(scene, repeats: int = 1) -> float:
+    """Seconds of ``filvtk.run`` of the whole example (with its output) into a temp folder:
+    the median of ``repeats`` runs (this machine's speed drifts by 10-20 % over minutes)."""
     from ..simulation import run
 
-    with tempfile.TemporaryDirectory() as tmp:
-        t0 = time.perf_counter()
-        run(scene, Path(tmp) / "run", progress=False)
-        return time.perf_counter() - t0
+    seconds = []
+    for _ in range(repeats):
+        with tempfile.TemporaryDirectory() as tmp:
+            t0 = time.perf_counter()
+            run(scene, Path(tmp) / "run", progress=False)
+            seconds.append(time.perf_counter() - t0)
+    return float(np.median(seconds))
 
 
 def profile_example(name: str, quick: bool = False) -> dict:
@@ -161,8 +167,8 @@ def profile_example(name: str, quick: bool = False) -> dict:
               "microseconds_per_step": 1e6 / sps,
               "split_percent": {k: 100 * v / total for k, v in seconds.items()},
               "output": output_cost(sim, scene)}
-    result["full_run_seconds"] = _full_run(scene)
     kind, limit = TARGETS[name]
+    result["full_run_seconds"] = _full_run(scene, 3 if kind == "full_run_seconds" else 1)
     value = result[kind]
     ok = value >= limit if kind == "steps_per_second" else value <= limit
     result["target"] = {"quantity": kind, "limit": limit, "value": value, "met": bool(ok)}
