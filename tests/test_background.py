@@ -22,6 +22,7 @@ import h5py
 import numpy as np
 import pytest
 from conftest import EXAMPLES, ROOT
+from PIL import Image
 
 from filvtk import Simulation, load_scene, run
 from filvtk.errors import SceneError, UnstableRun
@@ -236,6 +237,30 @@ def test_a_checkpoint_is_written_after_the_frames_before_it(scene, frames, tmp_p
     with h5py.File(ckpt, "r") as h5:
         assert h5.attrs["frame_time"] == 0.4
         assert np.array_equal(h5["stepper"]["u"][()], frames[4][1]["stepper"]["u"])
+
+
+# --------------------------------------------------------------------------- the plot
+def test_the_writer_process_plots_at_the_first_frame(scene, frames, tmp_path, no_hang):
+    png = tmp_path / "diagnostics.png"
+    with BackgroundWriter(open_writer(tmp_path, scene)) as out:
+        out.write(frames[0][0])
+        while not png.exists():                          # drawn while the run goes on
+            time.sleep(0.01)
+        first = png.stat().st_ino
+        for frame, _ in frames[1:]:
+            out.write(frame)
+    assert png.stat().st_ino != first                    # and replaced at close
+    image = Image.open(png)
+    assert image.format == "PNG" and image.size[0] > 0
+
+
+def test_the_run_process_plots_only_every_30_s(scene, frames, tmp_path):
+    with SyncWriter(open_writer(tmp_path, scene)) as out:
+        diagnostics = out.writer.diagnostics
+        assert (diagnostics.plot_interval, diagnostics.plot_first) == (30.0, False)
+        out.write(frames[0][0])
+        assert not (tmp_path / "diagnostics.png").exists()
+    assert (tmp_path / "diagnostics.png").exists()
 
 
 # --------------------------------------------------------------------------- the lock

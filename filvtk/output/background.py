@@ -7,10 +7,15 @@ the first step), then a child process forked from it owns the writer and writes 
 sends it through a pipe, strictly in order: a checkpoint reaches the disk only after every frame
 before it, as a resumed run requires.  The child also imports matplotlib at its start, so that
 neither the frames' files, nor the checkpoints, nor that import are on the stepping's critical
-path; only the final ``diagnostics.png`` is (the run waits for it at the end, 0.3 s on the
-clover).  The run's process builds each frame and pickles it into the pipe (about 30 us for a
-256-node rod); when the child falls behind by :data:`INBOX_SIZE` messages and a full pipe, the
-run waits for it.
+path; only the final ``diagnostics.png`` is (the run waits for it at the end).  To make that
+wait short the child plots early and often, which costs the run nothing (it has a core of its
+own): at the first frame, then every :data:`PLOT_INTERVAL` seconds
+(``DiagnosticsWriter.plot_interval``; the run's own process keeps the writer's 30 s, where a
+plot costs the run its time).  The figure is then built and warm at close (0.15 s on the
+clover, instead of 0.3 s for a first plot), and ``diagnostics.png`` is at most a few seconds
+old while the run goes on.  The run's process builds each frame and pickles it into the pipe
+(about 30 us for a 256-node rod); when the child falls behind by :data:`INBOX_SIZE` messages
+and a full pipe, the run waits for it.
 
 An error in the child (a full disk, say) is sent back and raised in the run's process, with its
 own type, at the next frame or checkpoint sent or at :meth:`BackgroundWriter.close`.  The child
@@ -258,6 +263,11 @@ class _ChildTraceback(Exception):
 
 
 # --- the child -----------------------------------------------------------------------------
+#: seconds of wall time between two plots of ``diagnostics.png`` in the child (one costs it
+#: 0.15 s on the clover).  A plot still being drawn when the run closes the writer delays the
+#: close by what is left of it: about one run in 20 (0.15 s / PLOT_INTERVAL), by 0.08 s.
+PLOT_INTERVAL = 3.0
+
 #: messages the child takes off the pipe ahead of writing them.  The pipe alone holds about
 #: 200 kB (5 frames of a 256-node rod): while the child imports matplotlib (0.3 s) it would fill
 #: and stall the run (by 0.18 s on the clover), so a thread empties it into this queue.
@@ -273,6 +283,8 @@ def _serve(writer: OutputWriter, conn, parent_conn) -> None:
     threading.Thread(target=_fill_inbox, args=(conn, inbox), name="filvtk-writer-inbox",
                      daemon=True).start()
     _import_plotting()
+    writer.diagnostics.plot_first = True              # builds the figure while the run steps
+    writer.diagnostics.plot_interval = PLOT_INTERVAL
     try:
         while (data := inbox.get()) is not None:
             message = pickle.loads(data)

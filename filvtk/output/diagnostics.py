@@ -10,8 +10,11 @@ atomically once more.  At close the file is fsynced.
 
 The plot is drawn with matplotlib's object API on the Agg canvas (no pyplot, nothing global,
 nothing at import time), written atomically at close and at most every ``plot_interval``
-seconds of wall time during the run.  It costs about 25 ms per panel (matplotlib's tick
-artists; a constrained layout doubled it), plus matplotlib's import (0.3 s) the first time.
+seconds of wall time during the run.  :class:`DiagnosticsWriter` keeps one
+:class:`DiagnosticsFigure` and only updates its lines from plot to plot: 0.15 s for the
+clover's 13 panels (matplotlib's tick labels, then 18 ms of PNG encoding), where a new figure
+(:func:`plot_diagnostics`, and the writer's first plot) takes 0.25 s, plus matplotlib's import
+(0.3 s) the first time.
 """
 
 from __future__ import annotations
@@ -29,9 +32,15 @@ import numpy as np
 from ..frame import Frame
 from .atomic import atomic_write_bytes, atomic_write_text, fsync_path, remove_temp_files
 
-__all__ = ["DiagnosticsWriter", "read_diagnostics_csv", "flatten_diagnostics", "plot_diagnostics"]
+__all__ = ["DiagnosticsWriter", "DiagnosticsFigure", "read_diagnostics_csv", "flatten_diagnostics",
+           "plot_diagnostics"]
 
 _TOL = 1e-9
+
+#: zlib level of ``diagnostics.png`` (saved as RGB).  The clover's 13 panels: level 3 encodes
+#: in 18 ms to 90 kB; PIL's default 6 in 24 ms to 83 kB (RGBA, as matplotlib saves it: 28 ms,
+#: 92 kB); 1 and 2 save no time over 3; 4 and above cost 4 to 75 ms more.
+PNG_LEVEL = 3
 
 
 def flatten_diagnostics(frame: Frame) -> dict[str, float]:
@@ -73,39 +82,110 @@ def _panels(columns: list[str]) -> dict[str, list[str]]:
 
 
 def plot_diagnostics(table: dict[str, np.ndarray], dpi: int = 90) -> bytes | None:
-    """A PNG with one small panel per quantity against time; None when there is none."""
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
+    """A PNG with one small panel per quantity against time; None when there is none.
 
-    panels = _panels(list(table))
-    if not panels or "time" not in table:
+    A new :class:`DiagnosticsFigure` each call: to plot a growing table again and again, keep
+    one and :meth:`~DiagnosticsFigure.update` it (as :class:`DiagnosticsWriter` does).
+    """
+    if "time" not in table or not _panels(list(table)):
         return None
-    ncols = min(3, len(panels))
-    nrows = -(-len(panels) // ncols)
-    width, height = 3.3 * ncols, 2.3 * nrows
-    fig = Figure(figsize=(width, height), dpi=dpi)
-    FigureCanvasAgg(fig)
-    fig.subplots_adjust(left=0.6 / width, right=1 - 0.15 / width, bottom=0.45 / height,
-                        top=1 - 0.3 / height, wspace=0.35, hspace=0.55)
-    time = table["time"]
-    for k, (name, cols) in enumerate(panels.items()):
-        ax = fig.add_subplot(nrows, ncols, k + 1)
-        for col in cols:
-            label = f"filament {col.rsplit('_', 1)[1]}" if col != name else None
-            ax.plot(time, table[col], marker="." if len(time) < 30 else None, label=label)
-        ax.set_title(name.replace("_", " "), loc="left", y=1.0)   # fixed: no layout pass
-        offset = ax.yaxis.get_offset_text()              # "1e-8 + 1" goes top right instead
-        offset.set_x(1.0)
-        offset.set_horizontalalignment("right")
-        if k + ncols >= len(panels):                     # the lowest panel of its column
-            ax.set_xlabel("time")
-        ax.locator_params(nbins=4)                       # tick artists are the cost: few
-        ax.grid(alpha=0.3)
-        if len(cols) > 1:
-            ax.legend(fontsize="x-small")
-    buffer = io.BytesIO()
-    fig.savefig(buffer, format="png")
-    return buffer.getvalue()
+    return DiagnosticsFigure(table, dpi).png()
+
+
+class DiagnosticsFigure:
+    """The diagnostics plot of a table, one matplotlib figure to keep and update.
+
+    One panel per quantity against time (``length_0, length_1`` share one, with a legend).
+    :meth:`update` shows a new table with the same columns (the same table, grown): it replaces
+    the lines' data and rescales the axes to them, giving the limits a new figure of that table
+    has; the axes, ticks and texts are reused, so that :meth:`png` then costs 0.15 s instead of
+    0.25 s for the clover's 13 panels.
+
+    Parameters
+    ----------
+    table : the columns (csv header order) and their values: ``"time"`` and at least one
+        quantity
+    dpi : the PNG's resolution (a panel is 3.3 x 2.3 inches)
+
+    Raises
+    ------
+    ValueError
+        When ``table`` holds no ``"time"`` or nothing else.
+    """
+
+    def __init__(self, table: dict[str, np.ndarray], dpi: int = 90):
+        from matplotlib.backends.backend_agg import FigureCanvasAgg
+        from matplotlib.figure import Figure
+
+        self.columns = list(table)
+        panels = _panels(self.columns)
+        if "time" not in table or not panels:
+            raise ValueError(f"nothing to plot against time in the columns {self.columns}")
+        ncols = min(3, len(panels))
+        nrows = -(-len(panels) // ncols)
+        width, height = 3.3 * ncols, 2.3 * nrows
+        self.figure = Figure(figsize=(width, height), dpi=dpi)
+        self.canvas = FigureCanvasAgg(self.figure)
+        self.figure.subplots_adjust(left=0.6 / width, right=1 - 0.15 / width,
+                                    bottom=0.45 / height, top=1 - 0.3 / height,
+                                    wspace=0.35, hspace=0.55)
+        self.lines = {}                                   # column -> its Line2D
+        self._legend_axes = []
+        for k, (name, cols) in enumerate(panels.items()):
+            ax = self.figure.add_subplot(nrows, ncols, k + 1)
+            for col in cols:
+                label = f"filament {col.rsplit('_', 1)[1]}" if col != name else None
+                (self.lines[col],) = ax.plot(table["time"], table[col], label=label)
+            _style_panel(ax, name, lowest=k + ncols >= len(panels))
+            if len(cols) > 1:
+                self._legend_axes.append(ax)
+        self._dots: bool | None = None
+        self._style_lines(len(table["time"]))
+
+    def _style_lines(self, n_rows: int) -> None:
+        """Dots on the lines while the points are few; the legends (which copy that style)."""
+        dots = n_rows < 30
+        if dots != self._dots:
+            self._dots = dots
+            for line in self.lines.values():
+                line.set_marker("." if dots else "None")
+            for ax in self._legend_axes:
+                ax.legend(fontsize="x-small")
+
+    def update(self, table: dict[str, np.ndarray]) -> None:
+        """Show ``table`` instead, whose columns are :attr:`columns` (in order)."""
+        if list(table) != self.columns:
+            raise ValueError(f"the table's columns {list(table)} are not the figure's "
+                             f"{self.columns}")
+        for col, line in self.lines.items():
+            line.set_data(table["time"], table[col])
+        self._style_lines(len(table["time"]))
+        for ax in self.figure.axes:
+            ax.relim()                                    # what ax.plot does for a new line
+            ax.autoscale_view()
+
+    def png(self) -> bytes:
+        """Draw the figure; its PNG (RGB, zlib level :data:`PNG_LEVEL`)."""
+        from PIL import Image
+
+        self.canvas.draw()
+        image = Image.fromarray(np.asarray(self.canvas.buffer_rgba())).convert("RGB")
+        buffer = io.BytesIO()                             # opaque: the alpha is all 255
+        image.save(buffer, format="png", compress_level=PNG_LEVEL)
+        return buffer.getvalue()
+
+
+def _style_panel(ax, name: str, lowest: bool) -> None:
+    """Title, offset text, x label (on the lowest panel of a column), ticks and grid."""
+    ax.set_title(name.replace("_", " "), loc="left", y=1.0)   # fixed: no layout pass
+    offset = ax.yaxis.get_offset_text()                   # "1e-8 + 1" goes top right instead
+    offset.set_x(1.0)
+    offset.set_horizontalalignment("right")
+    if lowest:
+        ax.set_xlabel("time")
+    ax.locator_params(nbins=4)                            # tick artists are the cost: few
+    ax.ticklabel_format(axis="y", scilimits=(-3, 4))      # "2" and "1e-4", not "0.0002"
+    ax.grid(alpha=0.3)
 
 
 class DiagnosticsWriter:
@@ -116,18 +196,28 @@ class DiagnosticsWriter:
     out_dir : the output folder
     resume_time : keep the rows of an existing csv with time <= resume_time (+1e-9), drop the
         rest, and continue after them; None starts a new (header-only) csv
-    plot_interval : least wall time, in seconds, between two plots during the run (default 30:
-        a short run is plotted once, at close; each plot costs ~0.2 s, the first +0.3 s import)
+    plot_interval : least wall time, in seconds, between two plots during the run, counted from
+        the writer's start to the first plot (default 30: a short run is plotted once, at
+        close; on the clover a plot costs 0.15 s, the first 0.25 s plus matplotlib's import 0.3 s)
+    plot_first : plot at the first frame written already, then every ``plot_interval``
+
+    Notes
+    -----
+    ``plot_interval`` and ``plot_first`` are plain attributes, which may be changed at any time:
+    the background writer's child, where a plot costs the run nothing, sets them to a few
+    seconds and True (:mod:`.background`).  One :class:`DiagnosticsFigure` is kept from plot to
+    plot (a new one when a diagnostic appears later and adds a column); :meth:`close` drops it.
     """
 
     def __init__(self, out_dir: str | os.PathLike, resume_time: float | None = None,
-                 plot_interval: float = 30.0):
+                 plot_interval: float = 30.0, plot_first: bool = False):
         self.csv_path = Path(out_dir) / "diagnostics.csv"
         self.png_path = Path(out_dir) / "diagnostics.png"
-        self.plot_interval = plot_interval
+        self.plot_interval, self.plot_first = plot_interval, plot_first
         self.columns: list[str] = ["time"]
         self.rows: list[dict[str, float]] = []
         self._csv = None
+        self._figure: DiagnosticsFigure | None = None
         for name in (self.csv_path.name, self.png_path.name):
             remove_temp_files(out_dir, name)            # left by a killed run
         if resume_time is not None and self.csv_path.exists():
@@ -139,7 +229,8 @@ class DiagnosticsWriter:
         elif resume_time is None:
             self.png_path.unlink(missing_ok=True)       # a fresh run: no stale plot
         self._rewrite()
-        self._last_plot = _time.monotonic()
+        self._start = _time.monotonic()
+        self._last_plot: float | None = None            # monotonic time of the last plot
 
     def _format(self, row: dict[str, float]) -> str:
         return ",".join(repr(row[c]) if c in row else "" for c in self.columns) + "\n"
@@ -163,8 +254,15 @@ class DiagnosticsWriter:
         else:
             self._csv.write(self._format(row))
             self._csv.flush()
-        if _time.monotonic() - self._last_plot >= self.plot_interval:
+        if self._plot_due():
             self.plot()
+
+    def _plot_due(self) -> bool:
+        """Whether :meth:`write` plots now (``plot_first``, ``plot_interval``)."""
+        if self._last_plot is None and self.plot_first:
+            return True
+        since = self._start if self._last_plot is None else self._last_plot
+        return _time.monotonic() - since >= self.plot_interval
 
     def table(self) -> dict[str, np.ndarray]:
         """The rows so far as columns (NaN where a row lacks a column)."""
@@ -173,10 +271,14 @@ class DiagnosticsWriter:
     def plot(self) -> None:
         """Write ``diagnostics.png`` now (atomically), if there is anything to plot."""
         self._last_plot = _time.monotonic()
-        if self.rows:
-            png = plot_diagnostics(self.table())
-            if png is not None:
-                atomic_write_bytes(self.png_path, png, fsync=False)
+        if not self.rows or not _panels(self.columns):
+            return
+        table = self.table()
+        if self._figure is None or self._figure.columns != self.columns:
+            self._figure = DiagnosticsFigure(table)           # the first plot, or new columns
+        else:
+            self._figure.update(table)
+        atomic_write_bytes(self.png_path, self._figure.png(), fsync=False)
 
     def close(self) -> None:
         """Close (and fsync) the csv and write the final plot (idempotent)."""
@@ -184,4 +286,7 @@ class DiagnosticsWriter:
             self._csv.close()
             self._csv = None
             fsync_path(self.csv_path)
-            self.plot()
+            try:
+                self.plot()
+            finally:
+                self._figure = None                     # its memory, for a long-lived process
