@@ -6,6 +6,7 @@
 
 from __future__ import annotations
 
+import gc
 import hashlib
 import math
 import sys
@@ -144,19 +145,28 @@ class Simulation:
     def advance(self, target: int, bar=None) -> None:
         """Step to step number ``target`` with the stability checks, writing no frame.
 
-        Raises UnstableRun or RunEnded as :meth:`frames` does (which catches the latter).
+        Python's cyclic garbage collector is paused meanwhile (a step makes no reference
+        cycles, and its generation-0 passes cost about 2 % of the clover's steps); it runs
+        again between frames.  Raises UnstableRun or RunEnded as :meth:`frames` does (which
+        catches the latter).
         """
         stepper, model, dt = self.stepper, self.model, self.dt
-        while stepper.nsteps < target:
-            every = model.check_interval(stepper.u, dt) if hasattr(model, "check_interval") \
-                else CHECK_EVERY
-            n = min(every, target - stepper.nsteps)
-            with np.errstate(all="ignore"):          # a blow-up is reported by check()
-                for _ in range(n):
-                    stepper.step()
-            model.check(self.time, stepper.u, dt)
-            if bar is not None:
-                bar.update(n)
+        collecting = gc.isenabled()
+        gc.disable()
+        try:
+            while stepper.nsteps < target:
+                every = model.check_interval(stepper.u, dt) \
+                    if hasattr(model, "check_interval") else CHECK_EVERY
+                n = min(every, target - stepper.nsteps)
+                with np.errstate(all="ignore"):          # a blow-up is reported by check()
+                    for _ in range(n):
+                        stepper.step()
+                model.check(self.time, stepper.u, dt)
+                if bar is not None:
+                    bar.update(n)
+        finally:
+            if collecting:
+                gc.enable()
 
     def frames(self, resolve: bool = True):
         """Yield a Frame at t = 0 (unless resumed past it) and at every output time (resolved

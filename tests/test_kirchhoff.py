@@ -272,3 +272,17 @@ def test_writhe_and_separation_are_deferred_to_the_writer_and_resolve_in_place()
     assert d["link"] == d["total_twist"] + d["writhe"] and abs(d["writhe"]) > 1e-3
     assert d["min_separation"] == invariants.min_nonlocal_distance(fil["X"], sim.model.exclude)
     assert sim.frame().diagnostics == d                          # resolved by default
+
+
+def test_steps_make_no_reference_cycles():
+    """Simulation.advance pauses the cyclic garbage collector: nothing may be left for it."""
+    import gc
+
+    sim = Simulation(rod_scene(points=64, dt=1e-3, end=0.2, eta1=20.0, eta2=20.0,
+                               profile="localized", contact={"enabled": True}), progress=False)
+    sim.advance(20)
+    gc.collect()
+    assert gc.isenabled()
+    sim.advance(120)
+    assert gc.isenabled()                           # collection resumes after the steps
+    assert gc.collect() == 0
