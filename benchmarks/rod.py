@@ -165,6 +165,7 @@ def plot(result: dict, path: Path) -> None:
     ax1.loglog(n, [r["rebuild_us"] for r in rows], "s-", label="list rebuild (k-d tree)")
     ax1.loglog(n, rows[0]["evaluate_us"] * n / n[0], "k:", label="O(N)")
     ax1.set(xlabel="N", ylabel="time [us]", title="self-contact cost, two strands in contact")
+    _label_ticks(ax1, n)
     ax1.legend()
     runs = result["dt_sweep"]["runs"]
     for scheme in dict.fromkeys(r["scheme"] for r in runs):
@@ -175,10 +176,19 @@ def plot(result: dict, path: Path) -> None:
                      color=line.get_color(), ms=10)
     ax2.set(xlabel="dt", ylabel="final writhe (t = 12)",
             title="clover: final state against dt (x: unstable)")
+    _label_ticks(ax2, sorted({r["dt"] for r in runs}))
     ax2.legend()
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
+
+
+def _label_ticks(ax, values) -> None:
+    """Ticks at the measured values of a log x axis, labelled plainly (no minor labels)."""
+    from matplotlib.ticker import NullLocator
+
+    ax.set_xticks(list(values), [f"{v:g}" for v in values])
+    ax.xaxis.set_minor_locator(NullLocator())
 
 
 def main() -> int:
