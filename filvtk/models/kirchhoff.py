@@ -43,6 +43,9 @@ last solutions (kept in :meth:`state_dict`: a restart is bitwise identical).
 
 from __future__ import annotations
 
+import math
+from collections import namedtuple
+
 import numpy as np
 
 from .. import invariants
@@ -101,16 +104,11 @@ class TensionSolver:
         """Initial guess at time t: Lagrange extrapolation of the last solutions in time (when
         they are at distinct earlier times, not too far back), else the last solution."""
         ts = self.times.tolist()
-        if t is None or not all(a > b for a, b in zip(ts[:-1], ts[1:], strict=True)) \
-                or not 0.0 < t - ts[0] <= 1.5 * (ts[0] - ts[1]):
+        if t is None or not 0.0 < t - ts[0] <= 1.5 * (ts[0] - ts[1]) \
+                or not all(a > b for a, b in zip(ts[:-1], ts[1:], strict=True)):
             return self.history[0].copy()
-        weights = []
-        for i, ti in enumerate(ts):
-            w = 1.0
-            for j, tj in enumerate(ts):
-                if j != i:
-                    w *= (t - tj) / (ti - tj)
-            weights.append(w)
+        weights = [math.prod((t - tj) / (ti - tj) for j, tj in enumerate(ts) if j != i)
+                   for i, ti in enumerate(ts)]
         return np.asarray(weights) @ self.history
 
     def solve(self, v: np.ndarray, rhs: np.ndarray, t: float | None = None,
@@ -515,12 +513,7 @@ def _initial_frame(spec, curve, source):
     return material_frame(curve.X, spec.twist_total, spec.twist_profile, source)
 
 
-class _Rates:
-    """Fields of one evaluation (uniform gauge)."""
-
-    __slots__ = ("psi", "omega", "omega_hat", "omega_s", "wbar", "kappa2", "q", "w", "c", "tension",
-                 "contact", "theta", "omega_t_hat", "psig_t_hat", "slaving_t")
-
-    def __init__(self, *values):
-        for name, value in zip(self.__slots__, values, strict=True):
-            setattr(self, name, value)
+#: fields of one evaluation (uniform gauge)
+_Rates = namedtuple("_Rates", ["psi", "omega", "omega_hat", "omega_s", "wbar", "kappa2", "q", "w",
+                               "c", "tension", "contact", "theta", "omega_t_hat", "psig_t_hat",
+                               "slaving_t"])
