@@ -342,3 +342,21 @@ def test_without_background_output_the_run_writes_in_its_process(scene, frames, 
     back = background_writer(open_writer(tmp_path / "d", scene))
     assert isinstance(back, BackgroundWriter)
     back.close()
+
+
+def test_a_process_with_other_threads_writes_in_its_own_process(scene, tmp_path):
+    """A fork copies only the calling thread (a lock another thread holds would stay locked in
+    the child): with a second thread alive, the writer is the synchronous one."""
+    assert background_available()
+    stop = threading.Event()
+    other = threading.Thread(target=stop.wait)
+    other.start()
+    try:
+        assert not background_available()
+        out = background_writer(open_writer(tmp_path, scene))
+        assert isinstance(out, SyncWriter)
+        out.close()
+    finally:
+        stop.set()
+        other.join()
+    assert background_available()
