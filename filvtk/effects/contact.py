@@ -19,9 +19,11 @@ the pair forces cancel (no net force).  Two laws (distances in grid spacings ds)
 
 Neighbours: pairs within the cut-off are found with a k-d tree (O(N log N)) into a Verlet
 list with a skin, which is rebuilt only when some node has moved more than half the skin since
-the last build; each evaluation then costs O(number of listed pairs).  The active pairs are
-always taken in sorted order, so the result does not depend on when the list was rebuilt
-(restarts stay bitwise identical).  Imports only numpy and scipy.
+the last build; each evaluation then costs O(number of listed pairs).  Every listed pair is
+evaluated (the force is zero beyond the cut-off) and the pair forces are summed per node in
+the list's sorted order, where an inactive pair adds an exact zero, so the result does not
+depend on when the list was rebuilt (restarts stay bitwise identical).  Imports only numpy and
+scipy.
 """
 
 from __future__ import annotations
