@@ -12,7 +12,6 @@ numpy (and optionally pyfftw), so it runs in ParaView's Python (numpy 1.24).
 from __future__ import annotations
 
 import os
-from functools import cache
 
 import numpy as np
 
@@ -43,7 +42,9 @@ def backend() -> str:
     return _BACKEND
 
 
-@cache
+_PLANS: dict[tuple, object] = {}     # (kind, shape, n) -> plan
+
+
 def _plan(kind: str, shape: tuple, dtype: str, n: int):
     import pyfftw
 
@@ -55,9 +56,6 @@ def _plan(kind: str, shape: tuple, dtype: str, n: int):
                                      avoid_copy=False, overwrite_input=False)
     return build[kind](a, axis=-1, threads=1, planner_effort="FFTW_ESTIMATE", avoid_copy=False,
                        overwrite_input=False)
-
-
-_PLANS: dict[tuple, object] = {}     # (kind, shape, n) -> plan: one lookup per call
 
 
 def _run(kind: str, x: np.ndarray, n: int, dtype: str) -> np.ndarray:

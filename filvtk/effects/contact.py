@@ -91,20 +91,20 @@ class ThesisLaw:
         e = 2.0 - self.p
         return (b**e - a**e) / e
 
-    def force_potential(self, d: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def force(self, d: np.ndarray) -> np.ndarray:
+        """F(d), zero beyond the cut-off."""
         force = np.zeros_like(d)
+        for k, m in enumerate(self.strengths):
+            band = (d < self.radii[k]) & (d >= self.radii[k + 1])
+            force = np.where(band, m * d ** (1.0 - self.p), force)
+        return force
+
+    def force_potential(self, d: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         phi = np.zeros_like(d)
         for k, m in enumerate(self.strengths):
             outer, inner = self.radii[k], self.radii[k + 1]
-            inside = d < outer
-            force = np.where(inside & (d >= inner), m * d ** (1.0 - self.p), force)
-            lower = np.maximum(d, inner)
-            phi += np.where(inside, m * self._tail(lower, outer), 0.0)
-        return force, phi
-
-    def force(self, d: np.ndarray) -> np.ndarray:
-        """F(d), zero beyond the cut-off."""
-        return self.force_potential(d)[0]
+            phi += np.where(d < outer, m * self._tail(np.maximum(d, inner), outer), 0.0)
+        return self.force(d), phi
 
 
 class ContactResult:
