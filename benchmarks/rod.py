@@ -26,13 +26,13 @@ from __future__ import annotations
 
 import argparse
 import json
-import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
 
-from filvtk import load_scene, run
+from filvtk import load_scene
+from filvtk.bench.performance import full_runs
 from filvtk.effects.contact import ContactForce
 from filvtk.simulation import Simulation
 
@@ -44,14 +44,7 @@ def full_run(repeats: int = 3) -> dict:
     """filvtk.run of the clover example with all output (``repeats`` times: this machine's
     speed drifts by 10-20 % from minute to minute, so the median is the measure), and the
     stepper's cost per step in self-contact."""
-    walls, cpus = [], []
-    for _ in range(repeats):
-        scene = load_scene(CLOVER)
-        with tempfile.TemporaryDirectory() as out:
-            wall, cpu = time.perf_counter(), time.process_time()
-            result = run(scene, out, progress=False)
-            walls.append(time.perf_counter() - wall)
-            cpus.append(time.process_time() - cpu)
+    walls, cpus, result = full_runs(load_scene(CLOVER), repeats)
     sim = Simulation(load_scene(CLOVER, overrides={"time.end": 4.0}), progress=False)
     for _ in range(2400):                   # into self-contact (t = 3)
         sim.stepper.step()

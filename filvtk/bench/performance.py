@@ -34,8 +34,8 @@ from ..scene import load_scene
 from .common import build, write_json
 from .models import EXAMPLES
 
-__all__ = ["EXAMPLES_PROFILED", "TARGETS", "speed", "split", "output_cost", "profile_example",
-           "run_from_args", "main"]
+__all__ = ["EXAMPLES_PROFILED", "TARGETS", "speed", "split", "output_cost", "full_runs",
+           "profile_example", "run_from_args", "main"]
 
 #: example file -> the speed target: ("steps_per_second", minimum) or ("full_run_seconds", max)
 TARGETS = {"thesis_curve": ("steps_per_second", 3000.0),
@@ -134,18 +134,20 @@ def output_cost(sim, scene) -> dict:
             "per_step_amortized": (t2 - t0) / sim.steps_per_frame}
 
 
-def _full_run(scene, repeats: int = 1) -> float:
-    """Seconds of ``filvtk.run`` of the whole example (with its output) into a temp folder:
-    the median of ``repeats`` runs (this machine's speed drifts by 10-20 % over minutes)."""
+def full_runs(scene, repeats: int = 1) -> tuple[list[float], list[float], object]:
+    """Wall and CPU seconds of ``repeats`` runs of ``filvtk.run`` of ``scene`` with its output
+    (temporary folders), and the last RunResult.  Take the median: this machine's speed
+    drifts by 10-20 % over minutes."""
     from ..simulation import run
 
-    seconds = []
+    walls, cpus = [], []
     for _ in range(repeats):
         with tempfile.TemporaryDirectory() as tmp:
-            t0 = time.perf_counter()
-            run(scene, Path(tmp) / "run", progress=False)
-            seconds.append(time.perf_counter() - t0)
-    return float(np.median(seconds))
+            wall, cpu = time.perf_counter(), time.process_time()
+            result = run(scene, Path(tmp) / "run", progress=False)
+            walls.append(time.perf_counter() - wall)
+            cpus.append(time.process_time() - cpu)
+    return walls, cpus, result
 
 
 def profile_example(name: str, quick: bool = False) -> dict:
@@ -168,7 +170,8 @@ def profile_example(name: str, quick: bool = False) -> dict:
               "split_percent": {k: 100 * v / total for k, v in seconds.items()},
               "output": output_cost(sim, scene)}
     kind, limit = TARGETS[name]
-    result["full_run_seconds"] = _full_run(scene, 3 if kind == "full_run_seconds" else 1)
+    walls, _, _ = full_runs(scene, 3 if kind == "full_run_seconds" else 1)
+    result["full_run_seconds"] = float(np.median(walls))
     value = result[kind]
     ok = value >= limit if kind == "steps_per_second" else value <= limit
     result["target"] = {"quantity": kind, "limit": limit, "value": value, "met": bool(ok)}
