@@ -14,6 +14,7 @@ import pytest
 from PIL import Image
 
 from filvtk.frame import Frame
+from filvtk.output import diagnostics
 from filvtk.output.diagnostics import DiagnosticsFigure, DiagnosticsWriter, plot_diagnostics
 
 DPI = 90
@@ -148,3 +149,23 @@ def test_plot_first_plots_the_first_frame_then_waits_the_interval(tmp_path):
     assert not quiet.png_path.exists()                             # the default: at close
     quiet.close()
     assert quiet.png_path.exists()
+
+
+def test_the_next_writer_of_the_process_reuses_the_figure_and_shows_its_own_data(tmp_path):
+    def run(folder, times, **extra):
+        folder.mkdir()
+        diag = DiagnosticsWriter(folder)                          # plots once, at close
+        for t in times:
+            diag.write(frame(t, **extra))
+        diag.close()
+        return diag, diagnostics._spare[0]
+
+    _, figure = run(tmp_path / "a", np.arange(40) * 0.1)          # a long run: no dots
+    second, reused = run(tmp_path / "b", [0.0, 0.05, 0.2])         # a short one: dots
+    assert reused is figure
+    new = DiagnosticsFigure(second.table()).png()
+    assert np.array_equal(pixels(second.png_path.read_bytes()), pixels(new))
+    third, other = run(tmp_path / "c", [0.0, 0.1], link=5.0)       # other columns: a new one
+    assert other is not figure
+    assert np.array_equal(pixels(third.png_path.read_bytes()),
+                          pixels(DiagnosticsFigure(third.table()).png()))

@@ -14,7 +14,9 @@ seconds of wall time during the run.  :class:`DiagnosticsWriter` keeps one
 :class:`DiagnosticsFigure` and only updates its lines from plot to plot: 0.15 s for the
 clover's 13 panels (matplotlib's tick labels, then 18 ms of PNG encoding), where a new figure
 (:func:`plot_diagnostics`, and the writer's first plot) takes 0.25 s, plus matplotlib's import
-(0.3 s) the first time.
+(0.3 s) the first time.  A closed writer leaves its figure to the process's next writer with
+the same columns (a sweep's worker runs point after point), and only the lowest panel of a
+column labels the time axis (the tick labels are most of a draw: a fifth less).
 """
 
 from __future__ import annotations
@@ -24,6 +26,7 @@ import io
 import math
 import os
 import re
+import threading
 import time as _time
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -217,9 +220,31 @@ def _style_panel(ax, name: str, lowest: bool) -> None:
     offset.set_horizontalalignment("right")
     if lowest:
         ax.set_xlabel("time")
+    else:                                                 # one time axis per column: the
+        ax.tick_params(axis="x", labelbottom=False)       # texts are the cost of a draw
     ax.locator_params(nbins=4)                            # tick artists are the cost: few
     ax.ticklabel_format(axis="y", scilimits=(-3, 4))      # "2" and "1e-4", not "0.0002"
     ax.grid(alpha=0.3)
+
+
+#: the figure of the last closed writer, for the next writer of this process whose columns are
+#: the same (a sweep's worker runs point after point: a new figure costs 0.2 s); one at most
+_spare: list[DiagnosticsFigure] = []
+_spare_lock = threading.Lock()
+
+
+def _spare_figure(columns: list[str]) -> DiagnosticsFigure | None:
+    """The spare figure, taken (no two writers share one), if its columns are ``columns``."""
+    with _spare_lock:
+        if _spare and _spare[0].columns == columns:
+            return _spare.pop()
+    return None
+
+
+def _keep_spare(figure: DiagnosticsFigure | None) -> None:
+    if figure is not None:
+        with _spare_lock:
+            _spare[:] = [figure]
 
 
 class DiagnosticsWriter:
@@ -325,7 +350,9 @@ class DiagnosticsWriter:
             return
         table = self.table()
         if self._figure is None or self._figure.columns != self.columns:
-            self._figure = DiagnosticsFigure(table)           # the first plot, or new columns
+            self._figure = _spare_figure(self.columns)        # the first plot, or new columns
+        if self._figure is None:
+            self._figure = DiagnosticsFigure(table)
         else:
             self._figure.update(table)
         atomic_write_bytes(self.png_path, self._figure.png(), fsync=False)
@@ -342,4 +369,5 @@ class DiagnosticsWriter:
             try:
                 self.plot()
             finally:
-                self._figure = None                     # its memory, for a long-lived process
+                _keep_spare(self._figure)               # for the process's next run
+                self._figure = None
