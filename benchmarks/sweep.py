@@ -6,7 +6,11 @@ overhead per point, and the memory of a worker.
    with ``filvtk.run`` in one process (its background writer on the other core), against
    ``filvtk.sweep`` on a local cluster of one worker process per core: end to end (validation
    of every point and the cluster's start included) and on a cluster already running.  Target:
-   a ratio >= 1.8 on two cores.
+   a ratio >= 1.8 on two cores.  A run's background writer already uses part of the second
+   core (``serial_cores_used``), so the same points are also run one after another on one core
+   (each writing in its own process, as a sweep's worker does: ``serial_one_core_s``), and
+   the CPU the sweep's processes used gives ``ratio_bound``, the most that CPU allows on these
+   cores (serial wall / (CPU / cores)): the ratio's distance to it is the sweep's overhead.
 2. ``overhead``: the scheduling overhead per point, the mean gap on a worker between the end
    of one point and the start of the next (Dask's round trip: the result to the client, the
    next task to the worker), for the 8 points above and for 16 tiny points (a 32-node rod to
@@ -20,7 +24,7 @@ Prints one JSON document.
 
     python benchmarks/sweep.py [--quick] [--workers N]
 
-Runtime: about two minutes on two cores (--quick: t = 0 .. 3, about 40 s).
+Runtime: about six minutes on two cores (--quick: t = 0 .. 3, about two).
 """
 
 from __future__ import annotations
@@ -34,6 +38,7 @@ import time
 from pathlib import Path
 
 import filvtk
+from filvtk.output.background import ENV_VAR as BACKGROUND
 from filvtk.sweeps.engine import connect, default_workers
 from filvtk.sweeps.spec import load_sweep
 
@@ -51,14 +56,32 @@ TINY = f"""base = "{ROOT / 'examples' / 'clover.toml'}"
 """
 
 
-def serial(path: Path, out: Path, overrides: dict) -> float:
-    """Wall seconds of the sweep's points run one after another with filvtk.run."""
+def cpu_s(who: int = resource.RUSAGE_SELF) -> float:
+    usage = resource.getrusage(who)
+    return usage.ru_utime + usage.ru_stime
+
+
+def serial(path: Path, out: Path, overrides: dict, background: bool = True) -> dict:
+    """Wall and CPU seconds (this process and its writers) of the sweep's points run one after
+    another with filvtk.run; ``background=False``: each run writes in its own process, on one
+    core (``FILVTK_BACKGROUND_OUTPUT=0``), as a sweep's worker does."""
     plan = load_sweep(path, overrides)
-    start = time.perf_counter()
-    for p in plan.points:
-        filvtk.run(filvtk.load_scene(plan.base, overrides=p.overrides), out / p.label,
-                   progress=False)
-    return time.perf_counter() - start
+    os.environ[BACKGROUND] = "1" if background else "0"
+    try:
+        start, cpu = time.perf_counter(), cpu_s() + cpu_s(resource.RUSAGE_CHILDREN)
+        for p in plan.points:
+            filvtk.run(filvtk.load_scene(plan.base, overrides=p.overrides), out / p.label,
+                       progress=False)
+        wall = time.perf_counter() - start
+        return {"wall_s": wall, "cores_used": (cpu_s() + cpu_s(resource.RUSAGE_CHILDREN)
+                                               - cpu) / wall}
+    finally:
+        del os.environ[BACKGROUND]
+
+
+def workers_cpu_s(client) -> float:
+    """CPU seconds the cluster's worker processes have used so far."""
+    return sum(client.run(cpu_s).values())
 
 
 def overhead(result, workers: int) -> dict:
@@ -96,7 +119,9 @@ def main() -> None:
     report = {"workers": n, "cores": default_workers(), "load_average": os.getloadavg()}
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
-        t_serial = serial(SUPERCOIL, tmp / "serial", overrides)
+        one_core = serial(SUPERCOIL, tmp / "serial1", overrides, background=False)
+        runs = serial(SUPERCOIL, tmp / "serial", overrides)
+        t_serial = runs["wall_s"]
         start = time.perf_counter()
         end_to_end = filvtk.sweep(SUPERCOIL, tmp / "e2e", workers=n, overrides=overrides,
                                   progress=False)
@@ -105,19 +130,28 @@ def main() -> None:
         with connect(workers=n) as client:
             t_cluster = time.perf_counter() - start
             address = client.scheduler.address
-            start = time.perf_counter()
+            start, cpu = time.perf_counter(), workers_cpu_s(client) + cpu_s()
             warm = filvtk.sweep(SUPERCOIL, tmp / "warm", scheduler=address,
                                 overrides=overrides, progress=False)
             t_warm = time.perf_counter() - start
+            cpu = workers_cpu_s(client) + cpu_s() - cpu
             (tmp / "tiny.toml").write_text(TINY)
             tiny = filvtk.sweep(tmp / "tiny.toml", tmp / "tiny", scheduler=address,
                                 progress=False)
             mem = memory(client)
+    cores = default_workers()
     report["throughput"] = {
         "points": len(warm.rows), "serial_s": t_serial,
+        "serial_cores_used": runs["cores_used"],
         "sweep_end_to_end_s": t_e2e, "ratio_end_to_end": t_serial / t_e2e,
         "cluster_start_s": t_cluster, "sweep_on_running_cluster_s": t_warm,
         "ratio_on_running_cluster": t_serial / t_warm,
+        "sweep_cores_used": cpu / t_warm,
+        # the most a sweep of this CPU can give on these cores: serial wall / (CPU / cores)
+        "ratio_bound": t_serial / (cpu / cores),
+        "serial_one_core_s": one_core["wall_s"],
+        "ratio_to_one_core_end_to_end": one_core["wall_s"] / t_e2e,
+        "ratio_to_one_core_on_running_cluster": one_core["wall_s"] / t_warm,
         "point_wall_s": [r["wall_s"] for r in warm.rows],
         "statuses": sorted({r["status"] for r in end_to_end.rows + warm.rows}),
         "target_ratio": 1.8, "meets_target": t_serial / t_e2e >= 1.8}
