@@ -466,7 +466,8 @@ STATE_KEYS = ["scheme", "t0", "dt", "nsteps", "startup_substeps", "asselin", "wi
 #: the keys the variable-step family adds (its options, the step-size history, the controller)
 VARIABLE_STEP_KEYS = ["scheme", "t0", "dt", "nsteps", "startup_substeps", "asselin", "williams",
                       "tolerance", "dt_min", "dt_max", "safety", "u", "f", "g", "times", "error",
-                      "rejected", "restarts", "startup_end", "restart_from", "restart_h"]
+                      "rejected", "restarts", "startup_end", "restart_from", "restart_h",
+                      "order", "drop_h", "drop_end"]
 
 
 def state_keys(scheme) -> list[str]:

@@ -246,23 +246,34 @@ def test_pi_controller_limits():
     assert pi.accepted(0.5, 0.5, False) == pytest.approx(0.9 * 0.5 ** -0.15)
 
 
-def test_an_abrupt_change_restarts_the_scheme_and_resume_during_the_restart_is_bitwise():
+def test_an_abrupt_change_drops_the_order_without_a_start_up_and_resumes_bitwise():
     """A strong kink (c = 4000) after large steps: the step that meets it misses by far, the
-    scheme restarts from the current level (Radau start-up) and the solution after it keeps
-    the tolerance; a restart state taken during the start-up resumes bitwise."""
+    retry is of order 1 on the kept history (no Radau start-up: one evaluation of the explicit
+    part per try, accepted or rejected), the order climbs back to 3 and the solution keeps the
+    tolerance; a restart state taken while the order climbs resumes bitwise."""
     problem = Kink(-np.ones(3))
     problem.c = 4000.0
+    calls = []
+    explicit = problem.explicit
+    problem.explicit = lambda t, u: calls.append(t) or explicit(t, u)
     tol = 1e-4
     st = Stepper("vsbdf3", problem, 1e-3, 0.0, np.ones(3), tolerance=tol)
     st.t_stop = 1.0
-    copy = None
+    while st.t < 0.4:                                  # smooth: no step misses by far
+        st.step()
+    assert st.restarts == 0 and st._order == 3
+    before, tries = len(calls), st.nsteps + st.rejected
+    copy, orders = None, []
     while st.t < 1.0:
         st.step()
-        if copy is None and st.restarts and st.nsteps < st._startup:       # mid start-up
+        orders.append(st._order)
+        if copy is None and st._order < 3:                          # the order climbs
             copy = Stepper.from_state("vsbdf3", problem, st.state_dict())
             copy.t_stop = 1.0
             for _ in range(5):
                 st.step(), copy.step()
                 assert np.array_equal(st.u, copy.u) and st.t == copy.t and st.dt == copy.dt
     assert st.restarts > 0 and copy is not None and st.t == 1.0
+    assert 2 in orders and orders[-1] == 3
+    assert len(calls) - before == (st.nsteps + st.rejected - tries) + 5    # + copy's 5 steps
     assert abs(st.u[0] - problem.exact(1.0)) < tol * abs(problem.exact(1.0))

@@ -41,17 +41,24 @@ its size.
 
 The first k steps (k - 1 at constant steps) are taken by Radau IIA collocation
 (:mod:`~filvtk.timesteppers.startup`), with its Picard iteration converged per block of the
-state.  A rejected step is recomputed from the kept history, which it has not touched; its
-evaluation of the explicit part is the only trace it leaves in the problem (e.g. a warm start
-of an iterative solve).  A step rejected twice, or so badly that even the smallest retry ratio
-(0.2) is predicted to miss the tolerance (an abrupt change, e.g. a contact that sets in),
-restarts the scheme from the current level with k Radau IIA steps at the reduced size (their
-error is checked by the first controlled step after them; if it fails they are taken again,
-smaller, from the level they began at, so that no step escapes the control): after a
-large step reduction the error of the variable-step scheme is dominated by the earlier, larger
-steps H (the error of the polynomial through the old levels, ~ h H^k y^(k+1) per step: per
-unit time it does not shrink with h), and the controller would otherwise shrink h to the
-rounding level.
+state (their error is checked by the first controlled step after them; if it fails they are
+taken again, smaller, from the level they began at, so that no step escapes the control).  A
+rejected step is recomputed from the kept history, which it has not touched; its evaluation of
+the explicit part is the only trace it leaves in the problem (e.g. a warm start of an
+iterative solve).
+
+**Order drops.** A step rejected twice, or so badly that even the smallest retry ratio (0.2)
+is predicted to miss the tolerance (an abrupt change: a contact that sets in, a kink of the
+explicit part, where the error per unit time shrinks only like h whatever the order), is
+retried at order 1 on the kept history, and the order climbs back by one per accepted step
+(variable-step SBDF-q on the newest q levels; the ratio limits of order k hold for every
+q <= k).  One evaluation of the explicit part per try, as for every step: the drop costs no
+start-up.  After a large step reduction the estimate of the small steps is dominated by the
+earlier, larger steps H (the error of the polynomial through the old levels: per unit time it
+does not shrink with h, and the controller would shrink h to the rounding level), so the k + 1
+steps after a drop (until the estimate's levels are all new) are allowed the error of the
+first try H of the step that dropped, tol * max(h, H) per step instead of tol * h: the kink
+costs at most (k + 1) tol H, as k + 1 steps of the size that met it would.
 """
 
 from __future__ import annotations
@@ -174,7 +181,7 @@ class VariableStepStepper(Stepper):
     t_stop : a time the steps land on exactly and never pass (inf: none); the steps before
         it are stretched or halved so that the last one is not a sliver
     rejected : steps rejected so far
-    restarts : restarts from the current level after a step far off the tolerance
+    restarts : drops to order 1 after a step far off the tolerance (see the module's text)
     error : the last accepted step's error estimate over the tolerance
 
     Notes
@@ -217,11 +224,16 @@ class VariableStepStepper(Stepper):
         self._norm = ErrorNorm(n, getattr(layout, "slices", None))
         self._start = _BlockwiseStart(self.problem, n, self._norm) if self.tolerance > 0.0 \
             else RadauStart(self.problem, n)
-        self._control = PIController(k, self.scheme.max_ratio, self.safety)
+        #: the controllers of the orders 1 .. k (the order drops after a step far off the
+        #: tolerance and climbs back by one per accepted step)
+        self._controls = [PIController(q, self.scheme.max_ratio, self.safety)
+                          for q in range(1, k + 1)]
+        self._order = k
+        self._drop_h, self._drop_end = 0.0, 0
         self._scale2 = None                    # block mean squares of the current level
         self._startup = k if self.tolerance > 0.0 else k - 1     # start-up steps end here
         self.t_stop, self.rejected, self.error = math.inf, 0, 1.0
-        self.restarts = 0
+        self.restarts = 0                      # drops to order 1
         #: the level the last start-up began from, until a controlled step after it is
         #: accepted (None then), and the start-up's step
         self._restart_from = 0 if self.tolerance > 0.0 else None
@@ -281,10 +293,12 @@ class VariableStepStepper(Stepper):
         self.nsteps += 1
         self._scale2 = None
 
-    def _solve(self, h: float, t1: float, estimate: bool) -> None:
+    def _solve(self, h: float, t1: float, estimate: bool, order: int | None = None) -> None:
         """The new level into ``_new`` and its sigma into ``_sigma``; with ``estimate``, also
-        the explicit part there into ``_fnew`` and the error estimate into ``_out[1]``."""
-        s, n, k = self.scheme.steps, self.nsteps, self._k
+        the explicit part there into ``_fnew`` and the error estimate into ``_out[1]``.  The
+        step is of the scheme's order k, or of ``order`` (<= k) on the newest levels."""
+        s, n = self.scheme.steps, self.nsteps
+        k = self._k if order is None else order
         times = self._times
         levels = k + 2 if estimate else k + 1
         tau = [0.0] + [(times[(n - i) % s] - t1) / h for i in range(levels - 1)]
@@ -333,43 +347,50 @@ class VariableStepStepper(Stepper):
         floor = self._floor()
         h = min(self.dt, self.scheme.max_ratio * self.last_dt, self.dt_max)
         h = max(h, floor)
-        retried = False
+        retried, first = False, h
         while True:
+            q = self._order
             h, t1 = self._clip(h)
-            self._solve(h, t1, estimate=True)
+            self._solve(h, t1, estimate=True, order=q)
             new2 = self._norm.mean_squares(self._new)
             scale2 = np.maximum(np.maximum(self._scale2, new2), 1.0)
             norm, worst = self._norm(self._out[1], scale2)
-            error = norm / max(h * tol, ROUNDOFF)
+            budget = self._drop_h if n < self._drop_end else 0.0
+            error = norm / max(max(h, budget) * tol, ROUNDOFF)
             if error <= 1.0:
                 break
             self.rejected += 1
-            factor = self._control.rejected(error)
+            control = self._controls[q - 1]
+            factor = control.rejected(error)
             if self._restart_from is not None:        # the start-up's steps were too large
                 self._redo_startup(max(floor, self._restart_h * factor), floor, norm / h,
                                    worst)
                 return
             if h <= floor * (1.0 + 1e-9):
                 self._unmet(norm / h, worst, floor)
-            if retried or factor <= self._control.min_ratio:
-                self._restart(max(floor, h * factor))
-                return
+            if q > 1 and (retried or factor <= control.min_ratio):
+                factor = self._drop(error, first)
             retried = True
             h = max(floor, h * factor)
         self._accept(t1, estimated=True)
         self._restart_from = None
         self._scale2 = new2
-        factor = self._control.accepted(error, self.error, retried)
+        factor = self._controls[q - 1].accepted(error, self.error, retried)
         self.error = error
         self.dt = min(max(h * factor, floor), self.dt_max)
+        self._order = min(q + 1, self._k)
 
-    def _restart(self, h: float) -> None:
+    def _drop(self, error: float, first: float) -> float:
         """A step rejected twice, or so far off that even the smallest retry ratio misses the
-        tolerance: the history was taken with steps far larger than the ones now needed (see
-        the module's text), so the scheme starts again from the current level: k Radau IIA
-        steps of h (:mod:`~filvtk.timesteppers.startup`), then controlled steps."""
+        tolerance (an abrupt change: a kink of the explicit part, where the error per unit
+        time shrinks only like h whatever the order): the retry is of order 1 on the kept
+        history (see the module's text), and the order climbs back by one per accepted
+        step.  Returns the step factor of the retry (the order-1 controller's)."""
         self.restarts += 1
-        self._begin_startup(h)
+        self._order, self.error = 1, 1.0        # the proportional part starts afresh
+        self._drop_h = first
+        self._drop_end = self.nsteps + self._k + 1
+        return self._controls[0].rejected(error)
 
     def _begin_startup(self, h: float) -> None:
         """The k start-up steps of h from the current level (their first one now)."""
@@ -402,14 +423,16 @@ class VariableStepStepper(Stepper):
         """The base state plus the times of the kept levels (newest first), the last error,
         the counts of rejected steps and of restarts, the step at which the current start-up
         ends, and the level it began from (-1 once a controlled step after it was accepted)
-        with its step."""
+        with its step, the current order, and the budget step H after a drop with the step
+        at which its allowance ends."""
         state = super().state_dict()
         s, n = self.scheme.steps, self.nsteps
         state["times"] = np.array([self._times[(n - i) % s] for i in range(s)])
         state["error"], state["rejected"] = self.error, self.rejected
         state["restarts"], state["startup_end"] = self.restarts, self._startup
         state["restart_from"] = -1 if self._restart_from is None else self._restart_from
-        state["restart_h"] = self._restart_h
+        state["restart_h"], state["order"] = self._restart_h, self._order
+        state["drop_h"], state["drop_end"] = self._drop_h, self._drop_end
         return state
 
     def load_state(self, state: dict) -> None:
@@ -423,6 +446,9 @@ class VariableStepStepper(Stepper):
         start = int(state["restart_from"])
         self._restart_from = None if start < 0 else start
         self._restart_h = float(state["restart_h"])
+        self._order = int(state.get("order", self._k))         # states before the drops
+        self._drop_h = float(state.get("drop_h", 0.0))
+        self._drop_end = int(state.get("drop_end", 0))
 
 
 @dataclass(frozen=True)
