@@ -13,6 +13,7 @@ from test_timesteppers import Linear, Manufactured, run, slope
 
 from filvtk.errors import UnstableRun
 from filvtk.timesteppers import SCHEMES, Stepper, VariableStepScheme, variable_step_of
+from filvtk.timesteppers import variable_step as variable_step
 from filvtk.timesteppers.control import ErrorNorm, PIController
 from filvtk.timesteppers.variable_step import sbdf_weights
 
@@ -277,3 +278,39 @@ def test_an_abrupt_change_drops_the_order_without_a_start_up_and_resumes_bitwise
     assert 2 in orders and orders[-1] == 3
     assert len(calls) - before == (st.nsteps + st.rejected - tries) + 5    # + copy's 5 steps
     assert abs(st.u[0] - problem.exact(1.0)) < tol * abs(problem.exact(1.0))
+
+
+class Relax(Linear):
+    """u' = -lam (u - cos t) - u with the relaxation explicit: smooth, and beyond a step of
+    about 1/lam limited by the stability of the explicit part, not by accuracy."""
+
+    lam = 200.0
+
+    def explicit(self, t, u):
+        return -self.lam * (u - math.cos(t))
+
+    def exact(self, t):
+        s = self.lam + 1.0
+        a, b = self.lam * s / (s * s + 1.0), self.lam / (s * s + 1.0)
+        return a * math.cos(t) + b * math.sin(t) + (1.0 - a) * math.exp(-s * t)
+
+
+def test_where_the_explicit_part_limits_the_step_the_order_selection_takes_order_2(
+        monkeypatch):
+    """SBDF2's real stability interval (hλ > -1.34) is longer than SBDF3's (-0.96): where the
+    steps are stability-limited the estimates favour order 2, and the run takes fewer steps
+    than order 3 alone (selection off), within the tolerance."""
+    tol, runs = 1e-4, {}
+    for gain in (variable_step.ORDER_GAIN, math.inf):
+        monkeypatch.setattr(variable_step, "ORDER_GAIN", gain)
+        problem = Relax(-np.ones(2))
+        st = Stepper("vsbdf3", problem, 1e-4, 0.0, np.ones(2), tolerance=tol)
+        st.t_stop, orders = 4.0, []
+        while st.t < 4.0:
+            st.step()
+            orders.append(st._order)
+        assert abs(st.u[0] - problem.exact(4.0)) < tol
+        runs[gain] = st.nsteps, set(orders[len(orders) // 2:])
+    (selected, late), (fixed_order, late3) = runs.values()
+    assert late == {2} and late3 == {3}
+    assert selected < 0.9 * fixed_order

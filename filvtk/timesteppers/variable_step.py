@@ -59,6 +59,18 @@ does not shrink with h, and the controller would shrink h to the rounding level)
 steps after a drop (until the estimate's levels are all new) are allowed the error of the
 first try H of the step that dropped, tol * max(h, H) per step instead of tol * h: the kink
 costs at most (k + 1) tol H, as k + 1 steps of the size that met it would.
+
+**Order selection.** Every controlled step estimates, from the same levels, also the error
+the orders q - 1 and q + 1 would have made (the estimate above with their weights: two more
+rows in the step's matmul), as variable-order BDF codes do (P. N. Brown, G. D. Byrne &
+A. C. Hindmarsh, VODE, SIAM J. Sci. Stat. Comput. 10 (1989) 1038).  The next step takes the
+neighbouring order when its elementary-controller step (safety / e)^(1/q) is more than
+:data:`ORDER_GAIN` times that of the current order, between 2 and k (order 1 only after a
+drop: chosen by its estimate at large steps, measured on the clover, it misses the tolerance
+in the writhe by 25 times).  Where the explicit part's stability limits the step, not the
+accuracy, this takes the order with the longer stability interval (SBDF2's reaches hλ = -1.34
+on the negative axis, SBDF3's -0.96, SBDF4's -0.71): a stiff explicit contact force or
+twist-curvature coupling runs at order 2 with larger steps, smooth dynamics at order k.
 """
 
 from __future__ import annotations
@@ -83,6 +95,10 @@ __all__ = ["VariableStepScheme", "VariableStepStepper", "sbdf_weights", "ROUNDOF
 ROUNDOFF = 1e-12
 #: how the quantity of the UnstableRun of an unmet tolerance begins ("... (psi)": the block)
 TOLERANCE_NOT_MET = "time.tolerance not met"
+#: a neighbouring order is taken when its estimate allows a step this much larger
+ORDER_GAIN = 1.2
+#: the lowest order the selection takes (order 1 only after a drop; see the module's text)
+LOWEST_SELECTED = 2
 
 
 def sbdf_weights(tau, order: int) -> tuple[list[float], list[float], list[float], list[float],
@@ -220,6 +236,11 @@ class VariableStepStepper(Stepper):
         self._rows = np.zeros((2, 3 * s))
         self._out = _aligned_zeros((2, n))
         self._out_r = self._out.view(np.float64)
+        #: controlled steps: the step, its estimate and those of the orders q - 1 and q + 1
+        self._rows4 = np.zeros((4, 3 * s))
+        self._out4 = _aligned_zeros((4, n))
+        self._out4_r = self._out4.view(np.float64)
+        self._others: list[tuple[int, np.ndarray]] = []
         layout = getattr(self.problem, "layout", None)
         self._norm = ErrorNorm(n, getattr(layout, "slices", None))
         self._start = _BlockwiseStart(self.problem, n, self._norm) if self.tolerance > 0.0 \
@@ -295,25 +316,34 @@ class VariableStepStepper(Stepper):
 
     def _solve(self, h: float, t1: float, estimate: bool, order: int | None = None) -> None:
         """The new level into ``_new`` and its sigma into ``_sigma``; with ``estimate``, also
-        the explicit part there into ``_fnew`` and the error estimate into ``_out[1]``.  The
-        step is of the scheme's order k, or of ``order`` (<= k) on the newest levels."""
+        the explicit part there into ``_fnew``, the error estimate into ``_out4[1]`` and those
+        of the neighbouring orders into ``_others`` ((order, estimate) pairs).  The step is of
+        the scheme's order k, or of ``order`` (<= k) on the newest levels."""
         s, n = self.scheme.steps, self.nsteps
         k = self._k if order is None else order
         times = self._times
-        levels = k + 2 if estimate else k + 1
+        levels = min(k + 3, s + 1) if estimate else k + 1
         tau = [0.0] + [(times[(n - i) % s] - t1) / h for i in range(levels - 1)]
-        alpha, beta, w, _, p = sbdf_weights(tau, k)
-        rows = self._rows
+        alpha, beta, _, _, p = sbdf_weights(tau[:k + 1], k)
+        rows, out, out_r = (self._rows4, self._out4, self._out4_r) if estimate else \
+            (self._rows, self._out, self._out_r)
         rows[...] = 0.0
         for j in range(1, k + 1):
             slot = (n + 1 - j) % s
             rows[0, slot], rows[0, s + slot] = -alpha[j], h * beta[j - 1]
-        if estimate:             # p u[t_(n+1) .. t_(n-k)] - h (f^(n+1) - extrapolated f)
-            rows[1, s:] = rows[0, s:]
-            for j in range(1, k + 2):
-                rows[1, (n + 1 - j) % s] = p * w[j]
-        np.matmul(rows, self._hist_r, out=self._out_r)
-        rhs = self._out[0]
+        if estimate:             # p u[t_(n+1) .. t_(n-q)] - h (f^(n+1) - extrapolated f)
+            orders = [q for q in (k, k - 1, k + 1)
+                      if (q == k or q >= LOWEST_SELECTED) and q + 2 <= levels]
+            weights = []
+            for r, q in enumerate(orders, start=1):
+                aq, bq, wq, _, pq = sbdf_weights(tau[:q + 2], q)
+                for j in range(1, q + 2):
+                    rows[r, (n + 1 - j) % s] = pq * wq[j]
+                for j in range(1, q + 1):
+                    rows[r, s + (n + 1 - j) % s] = h * bq[j - 1]
+                weights.append((pq * wq[0], aq[0]))
+        np.matmul(rows, self._hist_r, out=out_r)
+        rhs = out[0]
         a0 = alpha[0]
         np.divide(rhs, a0, out=self._probe)                # ODE components: new = rhs / a0
         self._sigma = sigma = self.problem.symbol(t1, self._probe_ro)
@@ -322,10 +352,14 @@ class VariableStepStepper(Stepper):
         np.divide(rhs, self._den, out=self._new)
         if estimate:
             self._fnew[...] = self.problem.explicit(t1, self._new_ro)
-            est = self._out[1]
-            est += (p * w[0]) * self._new
-            est -= h * self._fnew
-            est /= self._den
+            self._others = []
+            for r, (q, (pw0, aq0)) in enumerate(zip(orders, weights, strict=True), start=1):
+                est = out[r]
+                est += pw0 * self._new
+                est -= h * self._fnew
+                est /= self._den if r == 1 else aq0 - h * sigma
+                if r > 1:
+                    self._others.append((q, est))
 
     def _accept(self, t1: float, estimated: bool = False) -> None:
         """The solved level becomes level n + 1 (f evaluated there unless ``estimated``)."""
@@ -354,9 +388,10 @@ class VariableStepStepper(Stepper):
             self._solve(h, t1, estimate=True, order=q)
             new2 = self._norm.mean_squares(self._new)
             scale2 = np.maximum(np.maximum(self._scale2, new2), 1.0)
-            norm, worst = self._norm(self._out[1], scale2)
+            norm, worst = self._norm(self._out4[1], scale2)
             budget = self._drop_h if n < self._drop_end else 0.0
-            error = norm / max(max(h, budget) * tol, ROUNDOFF)
+            allowed = max(max(h, budget) * tol, ROUNDOFF)
+            error = norm / allowed
             if error <= 1.0:
                 break
             self.rejected += 1
@@ -377,8 +412,28 @@ class VariableStepStepper(Stepper):
         self._scale2 = new2
         factor = self._controls[q - 1].accepted(error, self.error, retried)
         self.error = error
+        if n < self._drop_end:                                 # climbing after a drop
+            self._order = min(q + 1, self._k)
+        else:
+            factor = self._select_order(q, error, factor, allowed, scale2, retried)
         self.dt = min(max(h * factor, floor), self.dt_max)
-        self._order = min(q + 1, self._k)
+
+    def _select_order(self, q: int, error: float, factor: float, allowed: float, scale2,
+                      retried: bool) -> float:
+        """The order of the next step: the neighbouring order q -/+ 1 whose estimate allows
+        a step more than :data:`ORDER_GAIN` times the elementary controller's step at order q
+        (else q); returns the step factor (the PI controller's when the order stays)."""
+        safety, best, gain = self.safety, q, (self.safety / max(error, 1e-10)) ** (1.0 / q)
+        for other, est in self._others:
+            e = max(self._norm(est, scale2)[0] / allowed, 1e-10)
+            g = (safety / e) ** (1.0 / other)
+            if g > ORDER_GAIN * gain:
+                best, gain = other, g
+        if best == q:
+            return factor
+        self._order, self.error = best, 1.0
+        return min(max(gain, self._controls[0].min_ratio), 1.0 if retried else
+                   self.scheme.max_ratio)
 
     def _drop(self, error: float, first: float) -> float:
         """A step rejected twice, or so far off that even the smallest retry ratio misses the
