@@ -2,18 +2,24 @@
 docs/accuracy.md ("Adaptive steps").
 
     python benchmarks/adaptive.py [thesis] [clover] [pair] [--tolerances 1e-4,1e-6] [--out DIR]
+                                  [--plot PNG]
+    python benchmarks/adaptive.py --plot PNG --out DIR       (redraw from DIR/adaptive.json)
 
 - thesis: the thesis curve's length L(1.2) (examples/thesis_curve.toml, k1k2w, N = 256):
   time.dt = "auto" with SBDF4 against fixed-step SBDF4 at 1.2/n, n = 300 .. 2400 (dt divides
   output.every = 0.02, as a run needs: n a multiple of 60); reference fixed SBDF4 at n = 19200;
 - clover: the clover's final writhe Wr(12) (examples/clover.toml, SBDF3): adaptive against the
-  example's fixed step (9600 steps), the reference;
+  example's fixed step (9600 steps), the reference; fixed SBDF3 at dt = 6.25e-4 (its distance
+  to the reference measures the reference's own error) and 2e-3, fixed SBDF2 at 2.5e-3 and
+  5e-3 (SBDF3 is unstable at 2.5e-3);
 - pair: the vortex pair's collapse time (first time max kappa = 5, as in the accuracy study;
   examples/vortex_pair.toml at N = 256): adaptive SBDF2 against fixed-step CNLF at
-  dt = 1.5625e-4 (the reference) and the example's dt = 1.25e-3.
+  dt = 1.5625e-4 (the reference), 3.125e-4, 6.25e-4 and the example's dt = 1.25e-3.
 
-Wall times are of the stepping alone on a shared machine (compare within one run only).
-Writes DIR/adaptive.json.
+Each case has its own default tolerances (the range that runs in minutes; ``--tolerances``
+sets them for all).  Wall times are of the stepping alone on a shared machine (compare within
+one run only).  Writes DIR/adaptive.json and, with ``--plot``, the error against stepping wall
+time of the three cases, adaptive beside fixed (docs/img/adaptive.png).
 """
 
 from __future__ import annotations
@@ -100,6 +106,9 @@ def clover(tolerances) -> dict:
     run, ref = writhe({})
     print(f"clover: Wr(12) reference {ref:.12g} (fixed SBDF3, dt = 1.25e-3)")
     rows = [_row("fixed sbdf3 dt=1.25e-3", run, ref, ref)]
+    rows += [_row(f"fixed {scheme} dt={dt:g}", *writhe({"time.scheme": scheme, "time.dt": dt}),
+                  ref) for scheme, dt in (("sbdf3", 6.25e-4), ("sbdf3", 2e-3),
+                                          ("sbdf2", 2.5e-3), ("sbdf2", 5e-3))]
     rows += [_row(f"auto tol={tol:g}", *writhe(_auto(tol)), ref) for tol in tolerances]
     return {"quantity": "Wr(12)", "reference": ref, "runs": rows}
 
@@ -113,25 +122,83 @@ def pair(tolerances) -> dict:
         return run, probe.crossing(KAPPA_COLLAPSE)
     run, ref = collapse({"time.dt": 1.5625e-4, "output.every": 0.8})
     print(f"vortex pair: collapse time reference {ref:.10g} (fixed CNLF, dt = 1.5625e-4)")
-    rows = [_row("fixed cnlf dt=1.5625e-4", run, ref, ref),
-            _row("fixed cnlf dt=1.25e-3", *collapse({"output.every": 0.8}), ref)]
+    rows = [_row("fixed cnlf dt=1.5625e-4", run, ref, ref)]
+    rows += [_row(f"fixed cnlf dt={dt:g}", *collapse({"time.dt": dt, "output.every": 0.8}), ref)
+             for dt in (3.125e-4, 6.25e-4, 1.25e-3)]
     rows += [_row(f"auto sbdf2 tol={tol:g}", *collapse(_auto(tol, **{"time.scheme": "sbdf2"})),
                   ref) for tol in tolerances]
     return {"quantity": "collapse time", "reference": ref, "runs": rows}
 
 
+#: the default tolerances of each case: 1e-2 .. 1e-8 where that runs in minutes (the clover
+#: below 1e-5 and the pair's SBDF2 below 1e-5 take tens of thousands of steps)
+TOLERANCES = {"thesis": [1e-2, 1e-3, 1e-4, 1e-5, 1e-6, 1e-7, 1e-8],
+              "clover": [3e-2, 2e-2, 1e-2, 1e-3, 1e-4, 1e-5],
+              "pair": [1e-2, 1e-3, 1e-4, 1e-5]}
+TITLES = {"thesis": "thesis curve, L(1.2) (SBDF4)", "clover": "clover, Wr(12) (SBDF3)",
+          "pair": "vortex pair, collapse time"}
+
+
+def plot(result: dict, path: Path) -> None:
+    """Error against stepping wall time, one panel per case: the fixed-step runs (one line per
+    scheme) and the adaptive ones (labelled with their tolerance); the reference as a dotted
+    vertical line at its wall time."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, len(result), figsize=(5.2 * len(result), 4.4), squeeze=False)
+    for ax, (name, case) in zip(axes[0], result.items(), strict=True):
+        runs = [r for r in case["runs"] if r["status"] == "done" or r["status"].startswith("end")]
+        ref = [r for r in runs if r["error"] == 0.0 and r["run"].startswith("fixed")]
+        groups: dict[str, list] = {}
+        for r in runs:
+            if r["error"] > 0.0 and math.isfinite(r["error"]):
+                key = "adaptive" if r["run"].startswith("auto") else \
+                    "fixed " + r["run"].split()[1]
+                groups.setdefault(key, []).append(r)
+        for key, rows in groups.items():
+            rows = sorted(rows, key=lambda r: r["wall"])
+            style = "s-" if key == "adaptive" else "o--"
+            ax.loglog([r["wall"] for r in rows], [r["error"] for r in rows], style, label=key)
+            for r in rows:
+                text = r["run"].split("tol=")[-1] if key == "adaptive" else \
+                    r["run"].split("dt=")[-1].split("n=")[-1]
+                ax.annotate(text, (r["wall"], r["error"]), fontsize=7, xytext=(4, 3),
+                            textcoords="offset points")
+        for r in ref:
+            ax.axvline(r["wall"], color="k", ls=":", lw=1,
+                       label=f"reference ({r['run'].split(maxsplit=1)[1]})")
+        ax.set(xlabel="stepping wall time [s]", ylabel=f"error in {case['quantity']}",
+               title=TITLES.get(name, name))
+        ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("cases", nargs="*", default=["thesis", "clover", "pair"])
-    ap.add_argument("--tolerances", default="1e-2,1e-3,1e-4,1e-5,1e-6,1e-7,1e-8")
+    ap.add_argument("cases", nargs="*")
+    ap.add_argument("--tolerances", default=None, help="for all cases (default: TOLERANCES)")
     ap.add_argument("--out", default=".")
+    ap.add_argument("--plot", default=None, help="write the diagram to this PNG")
     args = ap.parse_args(argv)
-    tolerances = [float(x) for x in args.tolerances.split(",")]
-    cases = {"thesis": thesis, "clover": clover, "pair": pair}
-    result = {name: cases[name](tolerances) for name in args.cases}
     out = Path(args.out)
+    if args.plot and not args.cases:                        # redraw from the JSON
+        plot(json.loads((out / "adaptive.json").read_text()), Path(args.plot))
+        return 0
+    cases = {"thesis": thesis, "clover": clover, "pair": pair}
+    result = {}
+    for name in args.cases or list(cases):
+        tolerances = TOLERANCES[name] if args.tolerances is None else \
+            [float(x) for x in args.tolerances.split(",")]
+        result[name] = cases[name](tolerances)
     out.mkdir(parents=True, exist_ok=True)
     (out / "adaptive.json").write_text(json.dumps(result, indent=1))
+    if args.plot:
+        plot(result, Path(args.plot))
     return 0
 
 
