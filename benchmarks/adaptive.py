@@ -141,12 +141,13 @@ TITLES = {"thesis": "thesis curve, L(1.2) (SBDF4)", "clover": "clover, Wr(12) (S
 
 def plot(result: dict, path: Path) -> None:
     """Error against stepping wall time, one panel per case: the fixed-step runs (one line per
-    scheme) and the adaptive ones (labelled with their tolerance); the reference as a dotted
-    vertical line at its wall time."""
+    scheme, labelled with dt or n) and the adaptive ones (labelled with their tolerance); the
+    reference as a dotted vertical line at its wall time."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
 
     fig, axes = plt.subplots(1, len(result), figsize=(5.2 * len(result), 4.4), squeeze=False)
     for ax, (name, case) in zip(axes[0], result.items(), strict=True):
@@ -158,8 +159,7 @@ def plot(result: dict, path: Path) -> None:
                 key = "adaptive" if r["run"].startswith("auto") else \
                     "fixed " + r["run"].split()[1]
                 groups.setdefault(key, []).append(r)
-        for key, rows in groups.items():
-            rows = sorted(rows, key=lambda r: r["wall"])
+        for key, rows in groups.items():                  # in the order of the runs
             style = "s-" if key == "adaptive" else "o--"
             ax.loglog([r["wall"] for r in rows], [r["error"] for r in rows], style, label=key)
             for r in rows:
@@ -173,6 +173,9 @@ def plot(result: dict, path: Path) -> None:
         ax.set(xlabel="stepping wall time [s]", ylabel=f"error in {case['quantity']}",
                title=TITLES.get(name, name))
         ax.legend(fontsize=8)
+        ax.xaxis.set_major_locator(LogLocator(subs=(1.0, 2.0, 5.0)))
+        ax.xaxis.set_major_formatter(FuncFormatter(lambda x, _: f"{x:g}"))
+        ax.xaxis.set_minor_formatter(NullFormatter())
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
