@@ -66,16 +66,19 @@ def march(scene, probe=None) -> dict:
         except UnstableRun as err:
             status = f"unstable: {err}"
     return {"sim": sim, "steps": st.nsteps, "wall": wall, "status": status,
-            "rejected": getattr(st, "rejected", 0), "restarts": getattr(st, "restarts", 0)}
+            "rejected": getattr(st, "rejected", 0), "restarts": getattr(st, "restarts", 0),
+            "startups": getattr(st, "startups", 0)}
 
 
 def _row(label: str, run: dict, value: float, ref: float) -> dict:
     row = {"run": label, "steps": run["steps"], "rejected": run["rejected"],
-           "restarts": run["restarts"], "wall": round(run["wall"], 3), "value": value,
+           "restarts": run["restarts"], "startups": run["startups"],
+           "wall": round(run["wall"], 3), "value": value,
            "error": abs(value - ref) if math.isfinite(value) else math.inf,
            "status": run["status"]}
-    print(f"  {label:28s} steps {row['steps']:6d} (rejected {row['rejected']:4d}, restarts "
-          f"{row['restarts']:3d})  wall {row['wall']:7.2f} s  value {value:.10g}  error "
+    print(f"  {label:28s} steps {row['steps']:6d} (rejected {row['rejected']:4d}, drops "
+          f"{row['restarts']:3d}, Radau restarts {row['startups']:2d})  wall {row['wall']:7.2f} s  "
+          f"value {value:.10g}  error "
           f"{row['error']:.2e}  {run['status'][:60]}", flush=True)
     return row
 

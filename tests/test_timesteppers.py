@@ -467,7 +467,7 @@ STATE_KEYS = ["scheme", "t0", "dt", "nsteps", "startup_substeps", "asselin", "wi
 VARIABLE_STEP_KEYS = ["scheme", "t0", "dt", "nsteps", "startup_substeps", "asselin", "williams",
                       "tolerance", "dt_min", "dt_max", "safety", "u", "f", "g", "times", "error",
                       "rejected", "restarts", "startup_end", "restart_from", "restart_h",
-                      "order", "drop_h", "drop_end"]
+                      "order", "drop_h", "drop_end", "startups"]
 
 
 def state_keys(scheme) -> list[str]:

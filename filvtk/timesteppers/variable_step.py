@@ -58,7 +58,11 @@ earlier, larger steps H (the error of the polynomial through the old levels: per
 does not shrink with h, and the controller would shrink h to the rounding level), so the k + 1
 steps after a drop (until the estimate's levels are all new) are allowed the error of the
 first try H of the step that dropped, tol * max(h, H) per step instead of tol * h: the kink
-costs at most (k + 1) tol H, as k + 1 steps of the size that met it would.
+costs at most (k + 1) tol H, as k + 1 steps of the size that met it would.  Should the order-1
+retries still reach dt_min (a cascade of drops, measured on the clover at tolerance 1e-5),
+the scheme restarts from the current level with k Radau IIA steps of H, checked as the first
+start-up's (:attr:`VariableStepStepper.startups`): their history is new, so the estimate is
+not dominated by the old levels.
 
 **Order selection.** Every controlled step estimates, from the same levels, also the error
 the orders q - 1 and q + 1 would have made (the estimate above with their weights: two more
@@ -198,6 +202,8 @@ class VariableStepStepper(Stepper):
         it are stretched or halved so that the last one is not a sliver
     rejected : steps rejected so far
     restarts : drops to order 1 after a step far off the tolerance (see the module's text)
+    startups : restarts of the scheme with Radau IIA steps, when the steps after a drop reach
+        dt_min
     error : the last accepted step's error estimate over the tolerance
 
     Notes
@@ -255,6 +261,7 @@ class VariableStepStepper(Stepper):
         self._startup = k if self.tolerance > 0.0 else k - 1     # start-up steps end here
         self.t_stop, self.rejected, self.error = math.inf, 0, 1.0
         self.restarts = 0                      # drops to order 1
+        self.startups = 0                      # Radau restarts after a drop at dt_min
         #: the level the last start-up began from, until a controlled step after it is
         #: accepted (None then), and the start-up's step
         self._restart_from = 0 if self.tolerance > 0.0 else None
@@ -402,6 +409,10 @@ class VariableStepStepper(Stepper):
                                    worst)
                 return
             if h <= floor * (1.0 + 1e-9):
+                if q == 1 and self._drop_h > floor:      # the drop did not resolve it
+                    self.startups += 1
+                    self._begin_startup(self._drop_h)
+                    return
                 self._unmet(norm / h, worst, floor)
             if q > 1 and (retried or factor <= control.min_ratio):
                 factor = self._drop(error, first)
@@ -450,6 +461,7 @@ class VariableStepStepper(Stepper):
     def _begin_startup(self, h: float) -> None:
         """The k start-up steps of h from the current level (their first one now)."""
         self.dt, self.error = h, 1.0
+        self._order, self._drop_h, self._drop_end = self._k, 0.0, 0
         self._startup = self.nsteps + self._k
         self._restart_from, self._restart_h = self.nsteps, h
         self._startup_step(None)
@@ -478,8 +490,8 @@ class VariableStepStepper(Stepper):
         """The base state plus the times of the kept levels (newest first), the last error,
         the counts of rejected steps and of restarts, the step at which the current start-up
         ends, and the level it began from (-1 once a controlled step after it was accepted)
-        with its step, the current order, and the budget step H after a drop with the step
-        at which its allowance ends."""
+        with its step, the current order, the budget step H after a drop with the step
+        at which its allowance ends, and the count of Radau restarts."""
         state = super().state_dict()
         s, n = self.scheme.steps, self.nsteps
         state["times"] = np.array([self._times[(n - i) % s] for i in range(s)])
@@ -488,6 +500,7 @@ class VariableStepStepper(Stepper):
         state["restart_from"] = -1 if self._restart_from is None else self._restart_from
         state["restart_h"], state["order"] = self._restart_h, self._order
         state["drop_h"], state["drop_end"] = self._drop_h, self._drop_end
+        state["startups"] = self.startups
         return state
 
     def load_state(self, state: dict) -> None:
@@ -504,6 +517,7 @@ class VariableStepStepper(Stepper):
         self._order = int(state.get("order", self._k))         # states before the drops
         self._drop_h = float(state.get("drop_h", 0.0))
         self._drop_end = int(state.get("drop_end", 0))
+        self.startups = int(state.get("startups", 0))
 
 
 @dataclass(frozen=True)
