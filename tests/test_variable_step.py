@@ -13,6 +13,7 @@ from test_timesteppers import Linear, Manufactured, run, slope
 
 from filvtk.errors import UnstableRun
 from filvtk.timesteppers import SCHEMES, Stepper, VariableStepScheme, variable_step_of
+from filvtk.timesteppers import variable_step as variable_step
 from filvtk.timesteppers.control import ErrorNorm, PIController
 from filvtk.timesteppers.variable_step import sbdf_weights
 
@@ -246,23 +247,70 @@ def test_pi_controller_limits():
     assert pi.accepted(0.5, 0.5, False) == pytest.approx(0.9 * 0.5 ** -0.15)
 
 
-def test_an_abrupt_change_restarts_the_scheme_and_resume_during_the_restart_is_bitwise():
+def test_an_abrupt_change_drops_the_order_without_a_start_up_and_resumes_bitwise():
     """A strong kink (c = 4000) after large steps: the step that meets it misses by far, the
-    scheme restarts from the current level (Radau start-up) and the solution after it keeps
-    the tolerance; a restart state taken during the start-up resumes bitwise."""
+    retry is of order 1 on the kept history (no Radau start-up: one evaluation of the explicit
+    part per try, accepted or rejected), the order climbs back to 3 and the solution keeps the
+    tolerance; a restart state taken while the order climbs resumes bitwise."""
     problem = Kink(-np.ones(3))
     problem.c = 4000.0
+    calls = []
+    explicit = problem.explicit
+    problem.explicit = lambda t, u: calls.append(t) or explicit(t, u)
     tol = 1e-4
     st = Stepper("vsbdf3", problem, 1e-3, 0.0, np.ones(3), tolerance=tol)
     st.t_stop = 1.0
-    copy = None
+    while st.t < 0.4:                                  # smooth: no step misses by far
+        st.step()
+    assert st.restarts == 0 and st._order == 3
+    before, tries = len(calls), st.nsteps + st.rejected
+    copy, orders = None, []
     while st.t < 1.0:
         st.step()
-        if copy is None and st.restarts and st.nsteps < st._startup:       # mid start-up
+        orders.append(st._order)
+        if copy is None and st._order < 3:                          # the order climbs
             copy = Stepper.from_state("vsbdf3", problem, st.state_dict())
             copy.t_stop = 1.0
             for _ in range(5):
                 st.step(), copy.step()
                 assert np.array_equal(st.u, copy.u) and st.t == copy.t and st.dt == copy.dt
     assert st.restarts > 0 and copy is not None and st.t == 1.0
+    assert 2 in orders and orders[-1] == 3
+    assert len(calls) - before == (st.nsteps + st.rejected - tries) + 5    # + copy's 5 steps
     assert abs(st.u[0] - problem.exact(1.0)) < tol * abs(problem.exact(1.0))
+
+
+class Relax(Linear):
+    """u' = -lam (u - cos t) - u with the relaxation explicit: smooth, and beyond a step of
+    about 1/lam limited by the stability of the explicit part, not by accuracy."""
+
+    lam = 200.0
+
+    def explicit(self, t, u):
+        return -self.lam * (u - math.cos(t))
+
+    def exact(self, t):
+        s = self.lam + 1.0
+        a, b = self.lam * s / (s * s + 1.0), self.lam / (s * s + 1.0)
+        return a * math.cos(t) + b * math.sin(t) + (1.0 - a) * math.exp(-s * t)
+
+
+def test_where_the_explicit_part_limits_the_step_the_order_selection_takes_order_2(
+        monkeypatch):
+    """SBDF2's real stability interval (hλ > -1.34) is longer than SBDF3's (-0.96): where the
+    steps are stability-limited the estimates favour order 2, and the run takes fewer steps
+    than order 3 alone (selection off), within the tolerance."""
+    tol, runs = 1e-4, {}
+    for gain in (variable_step.ORDER_GAIN, math.inf):
+        monkeypatch.setattr(variable_step, "ORDER_GAIN", gain)
+        problem = Relax(-np.ones(2))
+        st = Stepper("vsbdf3", problem, 1e-4, 0.0, np.ones(2), tolerance=tol)
+        st.t_stop, orders = 4.0, []
+        while st.t < 4.0:
+            st.step()
+            orders.append(st._order)
+        assert abs(st.u[0] - problem.exact(4.0)) < tol
+        runs[gain] = st.nsteps, set(orders[len(orders) // 2:])
+    (selected, late), (fixed_order, late3) = runs.values()
+    assert late == {2} and late3 == {3}
+    assert selected < 0.9 * fixed_order

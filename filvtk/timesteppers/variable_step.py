@@ -41,17 +41,40 @@ its size.
 
 The first k steps (k - 1 at constant steps) are taken by Radau IIA collocation
 (:mod:`~filvtk.timesteppers.startup`), with its Picard iteration converged per block of the
-state.  A rejected step is recomputed from the kept history, which it has not touched; its
-evaluation of the explicit part is the only trace it leaves in the problem (e.g. a warm start
-of an iterative solve).  A step rejected twice, or so badly that even the smallest retry ratio
-(0.2) is predicted to miss the tolerance (an abrupt change, e.g. a contact that sets in),
-restarts the scheme from the current level with k Radau IIA steps at the reduced size (their
-error is checked by the first controlled step after them; if it fails they are taken again,
-smaller, from the level they began at, so that no step escapes the control): after a
-large step reduction the error of the variable-step scheme is dominated by the earlier, larger
-steps H (the error of the polynomial through the old levels, ~ h H^k y^(k+1) per step: per
-unit time it does not shrink with h), and the controller would otherwise shrink h to the
-rounding level.
+state (their error is checked by the first controlled step after them; if it fails they are
+taken again, smaller, from the level they began at, so that no step escapes the control).  A
+rejected step is recomputed from the kept history, which it has not touched; its evaluation of
+the explicit part is the only trace it leaves in the problem (e.g. a warm start of an
+iterative solve).
+
+**Order drops.** A step rejected twice, or so badly that even the smallest retry ratio (0.2)
+is predicted to miss the tolerance (an abrupt change: a contact that sets in, a kink of the
+explicit part, where the error per unit time shrinks only like h whatever the order), is
+retried at order 1 on the kept history, and the order climbs back by one per accepted step
+(variable-step SBDF-q on the newest q levels; the ratio limits of order k hold for every
+q <= k).  One evaluation of the explicit part per try, as for every step: the drop costs no
+start-up.  After a large step reduction the estimate of the small steps is dominated by the
+earlier, larger steps H (the error of the polynomial through the old levels: per unit time it
+does not shrink with h, and the controller would shrink h to the rounding level), so the k + 1
+steps after a drop (until the estimate's levels are all new) are allowed the error of the
+first try H of the step that dropped, tol * max(h, H) per step instead of tol * h: the kink
+costs at most (k + 1) tol H, as k + 1 steps of the size that met it would.  Should the order-1
+retries still reach dt_min (a cascade of drops, measured on the clover at tolerance 1e-5),
+the scheme restarts from the current level with k Radau IIA steps of H, checked as the first
+start-up's (:attr:`VariableStepStepper.startups`): their history is new, so the estimate is
+not dominated by the old levels.
+
+**Order selection.** Every controlled step estimates, from the same levels, also the error
+the orders q - 1 and q + 1 would have made (the estimate above with their weights: two more
+rows in the step's matmul), as variable-order BDF codes do (P. N. Brown, G. D. Byrne &
+A. C. Hindmarsh, VODE, SIAM J. Sci. Stat. Comput. 10 (1989) 1038).  The next step takes the
+neighbouring order when its elementary-controller step (safety / e)^(1/q) is more than
+:data:`ORDER_GAIN` times that of the current order, between 2 and k (order 1 only after a
+drop: chosen by its estimate at large steps, measured on the clover, it misses the tolerance
+in the writhe by 25 times).  Where the explicit part's stability limits the step, not the
+accuracy, this takes the order with the longer stability interval (SBDF2's reaches hλ = -1.34
+on the negative axis, SBDF3's -0.96, SBDF4's -0.71): a stiff explicit contact force or
+twist-curvature coupling runs at order 2 with larger steps, smooth dynamics at order k.
 """
 
 from __future__ import annotations
@@ -76,6 +99,10 @@ __all__ = ["VariableStepScheme", "VariableStepStepper", "sbdf_weights", "ROUNDOF
 ROUNDOFF = 1e-12
 #: how the quantity of the UnstableRun of an unmet tolerance begins ("... (psi)": the block)
 TOLERANCE_NOT_MET = "time.tolerance not met"
+#: a neighbouring order is taken when its estimate allows a step this much larger
+ORDER_GAIN = 1.2
+#: the lowest order the selection takes (order 1 only after a drop; see the module's text)
+LOWEST_SELECTED = 2
 
 
 def sbdf_weights(tau, order: int) -> tuple[list[float], list[float], list[float], list[float],
@@ -174,7 +201,9 @@ class VariableStepStepper(Stepper):
     t_stop : a time the steps land on exactly and never pass (inf: none); the steps before
         it are stretched or halved so that the last one is not a sliver
     rejected : steps rejected so far
-    restarts : restarts from the current level after a step far off the tolerance
+    restarts : drops to order 1 after a step far off the tolerance (see the module's text)
+    startups : restarts of the scheme with Radau IIA steps, when the steps after a drop reach
+        dt_min
     error : the last accepted step's error estimate over the tolerance
 
     Notes
@@ -213,15 +242,26 @@ class VariableStepStepper(Stepper):
         self._rows = np.zeros((2, 3 * s))
         self._out = _aligned_zeros((2, n))
         self._out_r = self._out.view(np.float64)
+        #: controlled steps: the step, its estimate and those of the orders q - 1 and q + 1
+        self._rows4 = np.zeros((4, 3 * s))
+        self._out4 = _aligned_zeros((4, n))
+        self._out4_r = self._out4.view(np.float64)
+        self._others: list[tuple[int, np.ndarray]] = []
         layout = getattr(self.problem, "layout", None)
         self._norm = ErrorNorm(n, getattr(layout, "slices", None))
         self._start = _BlockwiseStart(self.problem, n, self._norm) if self.tolerance > 0.0 \
             else RadauStart(self.problem, n)
-        self._control = PIController(k, self.scheme.max_ratio, self.safety)
+        #: the controllers of the orders 1 .. k (the order drops after a step far off the
+        #: tolerance and climbs back by one per accepted step)
+        self._controls = [PIController(q, self.scheme.max_ratio, self.safety)
+                          for q in range(1, k + 1)]
+        self._order = k
+        self._drop_h, self._drop_end = 0.0, 0
         self._scale2 = None                    # block mean squares of the current level
         self._startup = k if self.tolerance > 0.0 else k - 1     # start-up steps end here
         self.t_stop, self.rejected, self.error = math.inf, 0, 1.0
-        self.restarts = 0
+        self.restarts = 0                      # drops to order 1
+        self.startups = 0                      # Radau restarts after a drop at dt_min
         #: the level the last start-up began from, until a controlled step after it is
         #: accepted (None then), and the start-up's step
         self._restart_from = 0 if self.tolerance > 0.0 else None
@@ -281,25 +321,36 @@ class VariableStepStepper(Stepper):
         self.nsteps += 1
         self._scale2 = None
 
-    def _solve(self, h: float, t1: float, estimate: bool) -> None:
+    def _solve(self, h: float, t1: float, estimate: bool, order: int | None = None) -> None:
         """The new level into ``_new`` and its sigma into ``_sigma``; with ``estimate``, also
-        the explicit part there into ``_fnew`` and the error estimate into ``_out[1]``."""
-        s, n, k = self.scheme.steps, self.nsteps, self._k
+        the explicit part there into ``_fnew``, the error estimate into ``_out4[1]`` and those
+        of the neighbouring orders into ``_others`` ((order, estimate) pairs).  The step is of
+        the scheme's order k, or of ``order`` (<= k) on the newest levels."""
+        s, n = self.scheme.steps, self.nsteps
+        k = self._k if order is None else order
         times = self._times
-        levels = k + 2 if estimate else k + 1
+        levels = min(k + 3, s + 1) if estimate else k + 1
         tau = [0.0] + [(times[(n - i) % s] - t1) / h for i in range(levels - 1)]
-        alpha, beta, w, _, p = sbdf_weights(tau, k)
-        rows = self._rows
+        alpha, beta, _, _, p = sbdf_weights(tau[:k + 1], k)
+        rows, out, out_r = (self._rows4, self._out4, self._out4_r) if estimate else \
+            (self._rows, self._out, self._out_r)
         rows[...] = 0.0
         for j in range(1, k + 1):
             slot = (n + 1 - j) % s
             rows[0, slot], rows[0, s + slot] = -alpha[j], h * beta[j - 1]
-        if estimate:             # p u[t_(n+1) .. t_(n-k)] - h (f^(n+1) - extrapolated f)
-            rows[1, s:] = rows[0, s:]
-            for j in range(1, k + 2):
-                rows[1, (n + 1 - j) % s] = p * w[j]
-        np.matmul(rows, self._hist_r, out=self._out_r)
-        rhs = self._out[0]
+        if estimate:             # p u[t_(n+1) .. t_(n-q)] - h (f^(n+1) - extrapolated f)
+            orders = [q for q in (k, k - 1, k + 1)
+                      if (q == k or q >= LOWEST_SELECTED) and q + 2 <= levels]
+            weights = []
+            for r, q in enumerate(orders, start=1):
+                aq, bq, wq, _, pq = sbdf_weights(tau[:q + 2], q)
+                for j in range(1, q + 2):
+                    rows[r, (n + 1 - j) % s] = pq * wq[j]
+                for j in range(1, q + 1):
+                    rows[r, s + (n + 1 - j) % s] = h * bq[j - 1]
+                weights.append((pq * wq[0], aq[0]))
+        np.matmul(rows, self._hist_r, out=out_r)
+        rhs = out[0]
         a0 = alpha[0]
         np.divide(rhs, a0, out=self._probe)                # ODE components: new = rhs / a0
         self._sigma = sigma = self.problem.symbol(t1, self._probe_ro)
@@ -308,10 +359,14 @@ class VariableStepStepper(Stepper):
         np.divide(rhs, self._den, out=self._new)
         if estimate:
             self._fnew[...] = self.problem.explicit(t1, self._new_ro)
-            est = self._out[1]
-            est += (p * w[0]) * self._new
-            est -= h * self._fnew
-            est /= self._den
+            self._others = []
+            for r, (q, (pw0, aq0)) in enumerate(zip(orders, weights, strict=True), start=1):
+                est = out[r]
+                est += pw0 * self._new
+                est -= h * self._fnew
+                est /= self._den if r == 1 else aq0 - h * sigma
+                if r > 1:
+                    self._others.append((q, est))
 
     def _accept(self, t1: float, estimated: bool = False) -> None:
         """The solved level becomes level n + 1 (f evaluated there unless ``estimated``)."""
@@ -333,47 +388,80 @@ class VariableStepStepper(Stepper):
         floor = self._floor()
         h = min(self.dt, self.scheme.max_ratio * self.last_dt, self.dt_max)
         h = max(h, floor)
-        retried = False
+        retried, first = False, h
         while True:
+            q = self._order
             h, t1 = self._clip(h)
-            self._solve(h, t1, estimate=True)
+            self._solve(h, t1, estimate=True, order=q)
             new2 = self._norm.mean_squares(self._new)
             scale2 = np.maximum(np.maximum(self._scale2, new2), 1.0)
-            norm, worst = self._norm(self._out[1], scale2)
-            error = norm / max(h * tol, ROUNDOFF)
+            norm, worst = self._norm(self._out4[1], scale2)
+            budget = self._drop_h if n < self._drop_end else 0.0
+            allowed = max(max(h, budget) * tol, ROUNDOFF)
+            error = norm / allowed
             if error <= 1.0:
                 break
             self.rejected += 1
-            factor = self._control.rejected(error)
+            control = self._controls[q - 1]
+            factor = control.rejected(error)
             if self._restart_from is not None:        # the start-up's steps were too large
                 self._redo_startup(max(floor, self._restart_h * factor), floor, norm / h,
                                    worst)
                 return
             if h <= floor * (1.0 + 1e-9):
+                if q == 1 and self._drop_h > floor:      # the drop did not resolve it
+                    self.startups += 1
+                    self._begin_startup(self._drop_h)
+                    return
                 self._unmet(norm / h, worst, floor)
-            if retried or factor <= self._control.min_ratio:
-                self._restart(max(floor, h * factor))
-                return
+            if q > 1 and (retried or factor <= control.min_ratio):
+                factor = self._drop(error, first)
             retried = True
             h = max(floor, h * factor)
         self._accept(t1, estimated=True)
         self._restart_from = None
         self._scale2 = new2
-        factor = self._control.accepted(error, self.error, retried)
+        factor = self._controls[q - 1].accepted(error, self.error, retried)
         self.error = error
+        if n < self._drop_end:                                 # climbing after a drop
+            self._order = min(q + 1, self._k)
+        else:
+            factor = self._select_order(q, error, factor, allowed, scale2, retried)
         self.dt = min(max(h * factor, floor), self.dt_max)
 
-    def _restart(self, h: float) -> None:
+    def _select_order(self, q: int, error: float, factor: float, allowed: float, scale2,
+                      retried: bool) -> float:
+        """The order of the next step: the neighbouring order q -/+ 1 whose estimate allows
+        a step more than :data:`ORDER_GAIN` times the elementary controller's step at order q
+        (else q); returns the step factor (the PI controller's when the order stays)."""
+        safety, best, gain = self.safety, q, (self.safety / max(error, 1e-10)) ** (1.0 / q)
+        for other, est in self._others:
+            e = max(self._norm(est, scale2)[0] / allowed, 1e-10)
+            g = (safety / e) ** (1.0 / other)
+            if g > ORDER_GAIN * gain:
+                best, gain = other, g
+        if best == q:
+            return factor
+        self._order, self.error = best, 1.0
+        return min(max(gain, self._controls[0].min_ratio), 1.0 if retried else
+                   self.scheme.max_ratio)
+
+    def _drop(self, error: float, first: float) -> float:
         """A step rejected twice, or so far off that even the smallest retry ratio misses the
-        tolerance: the history was taken with steps far larger than the ones now needed (see
-        the module's text), so the scheme starts again from the current level: k Radau IIA
-        steps of h (:mod:`~filvtk.timesteppers.startup`), then controlled steps."""
+        tolerance (an abrupt change: a kink of the explicit part, where the error per unit
+        time shrinks only like h whatever the order): the retry is of order 1 on the kept
+        history (see the module's text), and the order climbs back by one per accepted
+        step.  Returns the step factor of the retry (the order-1 controller's)."""
         self.restarts += 1
-        self._begin_startup(h)
+        self._order, self.error = 1, 1.0        # the proportional part starts afresh
+        self._drop_h = first
+        self._drop_end = self.nsteps + self._k + 1
+        return self._controls[0].rejected(error)
 
     def _begin_startup(self, h: float) -> None:
         """The k start-up steps of h from the current level (their first one now)."""
         self.dt, self.error = h, 1.0
+        self._order, self._drop_h, self._drop_end = self._k, 0.0, 0
         self._startup = self.nsteps + self._k
         self._restart_from, self._restart_h = self.nsteps, h
         self._startup_step(None)
@@ -402,14 +490,17 @@ class VariableStepStepper(Stepper):
         """The base state plus the times of the kept levels (newest first), the last error,
         the counts of rejected steps and of restarts, the step at which the current start-up
         ends, and the level it began from (-1 once a controlled step after it was accepted)
-        with its step."""
+        with its step, the current order, the budget step H after a drop with the step
+        at which its allowance ends, and the count of Radau restarts."""
         state = super().state_dict()
         s, n = self.scheme.steps, self.nsteps
         state["times"] = np.array([self._times[(n - i) % s] for i in range(s)])
         state["error"], state["rejected"] = self.error, self.rejected
         state["restarts"], state["startup_end"] = self.restarts, self._startup
         state["restart_from"] = -1 if self._restart_from is None else self._restart_from
-        state["restart_h"] = self._restart_h
+        state["restart_h"], state["order"] = self._restart_h, self._order
+        state["drop_h"], state["drop_end"] = self._drop_h, self._drop_end
+        state["startups"] = self.startups
         return state
 
     def load_state(self, state: dict) -> None:
@@ -423,6 +514,10 @@ class VariableStepStepper(Stepper):
         start = int(state["restart_from"])
         self._restart_from = None if start < 0 else start
         self._restart_h = float(state["restart_h"])
+        self._order = int(state.get("order", self._k))         # states before the drops
+        self._drop_h = float(state.get("drop_h", 0.0))
+        self._drop_end = int(state.get("drop_end", 0))
+        self.startups = int(state.get("startups", 0))
 
 
 @dataclass(frozen=True)
