@@ -1,0 +1,157 @@
+"""The speed targets of the curve models (issue 18), each also as a ratio to an FFT yardstick.
+
+Measured in one process, interleaved, so that the machine's drift hits every figure alike:
+
+- ``yardstick``: one 256-point complex FFT round trip, ``numpy.fft.ifft(numpy.fft.fft(x))``
+  (numpy's own FFT, whatever filvtk uses, so that the yardstick does not move with filvtk);
+- ``curvature_flow``: microseconds per step of examples/thesis_curve.toml (N = 256, SBDF4),
+  the stepper with its stability checks (``Simulation.advance``), a quarter into the run;
+- ``vortex_pair``: the same for examples/vortex_pair.toml (N = 1024, CNLF, KMD);
+- ``biot_savart``: one evaluation of the full Biot-Savart velocity of a closed ring,
+  N = 4096 (``BiotSavart.induced_velocity``);
+- ``vortex_pair_run`` (not with ``--quick``): ``filvtk.run`` of the whole example with its
+  output into a temporary folder, set-up included.
+
+Every figure is the median over ``--rounds`` rounds (each round times every case once, in
+turn) with its min and max; ``ratio`` is the median of the per-round ratios to the
+yardstick measured in the same round.  The first round, which pays numba's compiling or
+loading of its cache when numba is used, is reported on its own (``first``) and not in the
+medians.  Targets: curvature flow >= 50 000 steps/s, vortex pair >= 3000 steps/s and its run
+<= 0.6 s, Biot-Savart >= 5x faster than before issue 18.
+
+    python benchmarks/targets.py [--rounds 7] [--quick]
+
+Prints one JSON document.  Runtime: about a minute (--quick: 20 s).  Run it with
+``PYTHONPATH`` at another source tree to measure that tree under the same yardstick.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import sys
+import tempfile
+import time
+import warnings
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+EXAMPLES = ROOT / "examples"
+
+
+def yardstick(repeats: int = 2000) -> float:
+    """Seconds of one 256-point complex FFT round trip (numpy), the best of 5 batches."""
+    x = np.exp(1j * np.arange(256.0))
+    best = np.inf
+    for _ in range(5):
+        t0 = time.perf_counter()
+        for _ in range(repeats):
+            np.fft.ifft(np.fft.fft(x))
+        best = min(best, (time.perf_counter() - t0) / repeats)
+    return best
+
+
+class Stepping:
+    """Seconds per step of an example's simulation, a quarter into its run."""
+
+    def __init__(self, example: str, steps: int):
+        from filvtk import load_scene
+        from filvtk.simulation import Simulation
+
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            self.sim = Simulation(load_scene(EXAMPLES / f"{example}.toml"), progress=False)
+        self.sim.advance(self.sim.total_steps // 4)
+        self.start = self.sim.state_dict()
+        self.steps = steps
+
+    def __call__(self) -> float:
+        sim = self.sim
+        sim.load_state(self.start)
+        t0 = time.perf_counter()
+        sim.advance(sim.step + self.steps)
+        return (time.perf_counter() - t0) / self.steps
+
+
+class RingVelocity:
+    """Seconds of one full Biot-Savart velocity evaluation on a ring of N points."""
+
+    def __init__(self, n: int = 4096, radius: float = 1.0, core: float = 0.05):
+        from filvtk.effects.biot_savart import BiotSavart
+
+        a = 2 * np.pi * np.arange(n) / n
+        self.X = np.stack([radius * np.cos(a), radius * np.sin(a), 0 * a], axis=-1)[None]
+        self.T = np.stack([-np.sin(a), np.cos(a), 0 * a], axis=-1)[None]
+        self.kb = np.stack([0 * a, 0 * a, np.ones(n) / radius], axis=-1)[None]
+        self.lengths = np.array([2 * np.pi * radius])
+        self.bs = BiotSavart([1.0], core, n, self.lengths)
+
+    def __call__(self) -> float:
+        t0 = time.perf_counter()
+        self.u = self.bs.induced_velocity(self.X, self.T, self.kb, self.lengths)
+        return time.perf_counter() - t0
+
+
+def pair_run() -> float:
+    """Wall seconds of filvtk.run of examples/vortex_pair.toml with its output."""
+    from filvtk import load_scene
+    from filvtk.simulation import run
+
+    with tempfile.TemporaryDirectory() as tmp:
+        t0 = time.perf_counter()
+        run(load_scene(EXAMPLES / "vortex_pair.toml"), Path(tmp) / "run", progress=False)
+        return time.perf_counter() - t0
+
+
+def summary(values: list[float], scale: float = 1.0) -> dict:
+    v = [scale * x for x in values]
+    return {"median": statistics.median(v), "min": min(v), "max": max(v)}
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--rounds", type=int, default=7)
+    parser.add_argument("--quick", action="store_true", help="fewer steps, no full run")
+    args = parser.parse_args(argv)
+    import filvtk
+
+    t_import = time.perf_counter()
+    cases = {"curvature_flow": lambda: Stepping("thesis_curve", 200 if args.quick else 800),
+             "vortex_pair": lambda: Stepping("vortex_pair", 40 if args.quick else 120),
+             "biot_savart": RingVelocity}
+    built, first = {}, {}
+    for name, make in cases.items():
+        t0 = time.perf_counter()
+        built[name] = make()
+        first[name] = {"build_seconds": time.perf_counter() - t0, "first_call": built[name]()}
+    setup = time.perf_counter() - t_import
+    if not args.quick:
+        built["vortex_pair_run"] = pair_run
+        first["vortex_pair_run"] = pair_run()
+    times = {name: [] for name in built}
+    ratios = {name: [] for name in built}
+    yard = []
+    for _ in range(args.rounds):
+        y = yardstick()
+        yard.append(y)
+        for name, case in built.items():
+            t = case()
+            times[name].append(t)
+            ratios[name].append(t / y)
+    result = {"filvtk": str(Path(filvtk.__file__).parent), "setup_seconds": setup,
+              "rounds": args.rounds, "yardstick_fft256_roundtrip_us": summary(yard, 1e6),
+              "first": first}
+    for name in built:
+        entry = {"seconds": summary(times[name]), "ratio_to_yardstick": summary(ratios[name])}
+        if name in ("curvature_flow", "vortex_pair"):
+            entry["steps_per_second"] = summary([1.0 / t for t in times[name]])
+        result[name] = entry
+    print(json.dumps(result, indent=1))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,80 @@
+"""Optional compiled kernels: numba where it is installed, numpy everywhere else.
+
+A few hot loops (the prefix product of the reconstruction, the pointwise terms of the curve
+models between their FFTs, the Biot-Savart pair sums) have a second implementation written as
+plain loops for numba (``pip install 'filvtk[jit]'``).  Each such function keeps its numpy
+code, which is what runs without numba (ParaView's Python, a platform without a numba wheel)
+and what the tests compare the compiled kernels with.  The two agree to rounding (the compiled
+loops sum in another order), not bitwise.
+
+``FILVTK_JIT=numpy`` forces the numpy code, ``FILVTK_JIT=numba`` requires numba (an
+ImportError if it is missing); unset, numba is used when it can be imported.  numba itself is
+imported only when a kernel is first used, and every kernel is compiled once per machine and
+then loaded from numba's on-disk cache (``__pycache__`` beside the module, or
+``NUMBA_CACHE_DIR``).  This module imports only the standard library.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import os
+
+__all__ = ["enabled", "backend", "Kernel"]
+
+
+def _choose() -> bool:
+    wanted = os.environ.get("FILVTK_JIT", "").strip().lower()
+    if wanted not in ("", "numpy", "numba"):
+        raise ValueError(f"FILVTK_JIT={wanted!r}: allowed values are 'numba' and 'numpy'")
+    if wanted == "numpy":
+        return False
+    found = importlib.util.find_spec("numba") is not None
+    if wanted == "numba" and not found:
+        raise ImportError("FILVTK_JIT=numba but numba is not installed: "
+                          "pip install 'filvtk[jit]'")
+    return found
+
+
+_ENABLED = _choose()
+
+
+def enabled() -> bool:
+    """True when the compiled kernels are used."""
+    return _ENABLED
+
+
+def backend() -> str:
+    """``"numba"`` or ``"numpy"``."""
+    return "numba" if _ENABLED else "numpy"
+
+
+class Kernel:
+    """A loop function compiled by numba on first use (None without numba).
+
+    Parameters
+    ----------
+    fn : the function, in the subset of Python that numba compiles (``nopython`` mode)
+    fastmath : numba's floating-point flags (e.g. ``{"reassoc", "contract"}`` to let a
+        reduction vectorize); none by default
+
+    ``kernel.get()`` returns the compiled function, or None when the numpy code is to run;
+    callers fetch it once (at construction, or per call: about 0.1 us) and fall back on None.
+    Arithmetic follows numpy's error model (a division by zero gives inf or nan, as in the
+    numpy code, and does not raise), which also lets the loops vectorize.
+    """
+
+    def __init__(self, fn, fastmath=None):
+        self.fn = fn
+        self.fastmath = set(fastmath or ())
+        self._compiled = None
+
+    def get(self):
+        """The compiled function (numba dispatcher), or None without numba."""
+        if not _ENABLED:
+            return None
+        if self._compiled is None:
+            import numba
+
+            self._compiled = numba.njit(cache=True, nogil=True, error_model="numpy",
+                                        fastmath=self.fastmath or False)(self.fn)
+        return self._compiled
