@@ -15,7 +15,7 @@ import os
 
 import numpy as np
 
-__all__ = ["Grid", "fft", "ifft", "rfft", "irfft", "backend"]
+__all__ = ["Grid", "fft", "ifft", "rfft", "irfft", "backend", "planned"]
 
 
 def _choose_backend() -> str:
@@ -67,6 +67,46 @@ def _run(kind: str, x: np.ndarray, n: int, dtype: str) -> np.ndarray:
         plan = _PLANS[key] = _plan(kind, x.shape, dtype, n)
     plan.input_array[...] = x            # casts to the plan's dtype
     return plan().copy()
+
+
+def planned(kind: str, shape: tuple, n: int | None = None):
+    """A transform of one fixed input shape for a per-step path: ``(run, source)``.
+
+    ``kind`` is ``"fft"``, ``"ifft"``, ``"rfft"`` or ``"irfft"`` (along the last axis; ``n``
+    the output length of ``irfft``).  ``source`` is an array of the input's shape to write the
+    input into (pyFFTW: the plan's own input buffer) and ``run()`` transforms what ``source``
+    holds and returns the result, an array that the next ``run()`` overwrites (pyFFTW: the
+    plan's output buffer, no copy).  The plan is the one :func:`fft` and the others use, so the
+    results are bitwise theirs.
+    """
+    shape = tuple(shape)
+    n = shape[-1] if n is None else int(n)
+    dtype = "float64" if kind == "rfft" else "complex128"
+    if _BACKEND == "numpy":
+        source = np.zeros(shape, dtype=dtype)
+        numpy_kind = {"fft": np.fft.fft, "ifft": np.fft.ifft, "rfft": np.fft.rfft}
+        if kind == "irfft":
+            return (lambda: np.fft.irfft(source, n=n, axis=-1)), source
+        transform = numpy_kind[kind]
+        return (lambda: transform(source, axis=-1)), source
+    key = (kind, shape, n)
+    plan = _PLANS.get(key)
+    if plan is None:
+        plan = _PLANS[key] = _plan(kind, shape, dtype, n)
+    out, execute = plan.output_array, plan.execute
+    if kind in ("ifft", "irfft"):                 # what the plan's __call__ does after execute
+        scaling = 1 / float(plan.N)
+
+        def run() -> np.ndarray:
+            execute()
+            out.__imul__(scaling)
+            return out
+    else:
+        def run() -> np.ndarray:
+            execute()
+            return out
+
+    return run, plan.input_array
 
 
 def fft(x: np.ndarray) -> np.ndarray:

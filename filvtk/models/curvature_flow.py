@@ -31,6 +31,7 @@ from ..errors import RunEnded, UnstableRun
 from ..parts import Model
 from ..schema import Key
 from ..spectral import Grid, fft, ifft
+from . import _kernels
 from .base import (
     CHECK_EVERY,
     TWO_PI,
@@ -100,6 +101,10 @@ class CurvatureFlow(Model):
         self._inv_ik = g._inv_ik
         self._sigma = np.zeros(lay.size, dtype=complex)
         self._f = np.zeros(lay.size, dtype=complex)
+        self._fast = None
+        if gauge == "uniform" and _kernels.available():
+            self._fast = _kernels.CurvatureFlowKernels(n)
+            self._sigma_out = np.zeros(lay.size, dtype=complex)
 
     def initial_state(self) -> np.ndarray:
         return self.u0.copy()
@@ -112,12 +117,18 @@ class CurvatureFlow(Model):
 
     def symbol(self, t: float, u: np.ndarray) -> np.ndarray:
         length = u[self._iL].real
+        if self._fast is not None:          # uniform gauge, compiled: one buffer, reused
+            wbar = u[self._iw.start].real * TWO_PI / length
+            self._fast.symbol(self.grid.k, TWO_PI / length, wbar, self._sigma_out[self._psi])
+            return self._sigma_out
         wbar = np.mean(self._omega(u, length))
         sigma = self._sigma.copy()
         sigma[self._psi] = -((TWO_PI / length) * self.grid.k + wbar) ** 2
         return sigma
 
     def explicit(self, t: float, u: np.ndarray) -> np.ndarray:
+        if self._fast is not None:
+            return self._explicit_compiled(u)
         n = self.grid.n
         length = u[self._iL].real
         ds = TWO_PI / length
@@ -154,6 +165,23 @@ class CurvatureFlow(Model):
         frame = u[self._frame].real.reshape(3, 3)
         f[self._frame] = frame_rate(frame, c0, theta0).ravel()
         f[self._x0] = point_rate(frame, psi[0], wt[0])
+        return f
+
+    def _explicit_compiled(self, u: np.ndarray) -> np.ndarray:
+        """explicit() of the uniform gauge with its pointwise terms compiled (same formulas)."""
+        k = self._fast
+        scale = u[self._iL].real / TWO_PI
+        w = u[self._iw.start].real / scale
+        np.multiply(u[self._psi], self._d, out=k.both_in)
+        both = k.both()                                   # psi, psi_alpha
+        k.sources(both, 1.0 / scale, w, k.ps, k.a2, k.fft_in)
+        hat = k.fft()                                     # of |psi|^2 + i G
+        f = self._f.copy()
+        np.multiply(hat, self._inv_ik, out=k.ifft_in)
+        anti = k.ifft()                                   # mean zero: (W - i theta) / scale
+        k.rates(u, hat, anti, k.ps, k.a2, both[0], scale, w, self._iL, self._frame.start, f,
+                k.fft_in)
+        f[self._psi] = k.fft()                            # of the nonlinear term
         return f
 
     # --- output and guards ---------------------------------------------------------------------
@@ -196,8 +224,11 @@ class CurvatureFlow(Model):
         if radius**2 < 4.0 * dt:          # kappa^2 dt > 1/4: two steps from extinction
             raise RunEnded(t, f"the curve has shrunk to a point (L = {length:.3g}); "
                               f"extinction at t ~ {t + radius**2 / 2:.4g}", state_valid=False)
-        kmax = float(np.max(np.abs(ifft(u[self._psi]))))
-        if kmax > 1e3 * max(self.kappa_max0, 1.0 / radius):
+        limit, coef = 1e3 * max(self.kappa_max0, 1.0 / radius), u[self._psi]
+        kmax = float(np.abs(coef).sum()) / self.grid.n       # >= max |psi|: cheaper first
+        if kmax > limit:
+            kmax = float(np.max(np.abs(ifft(coef))))
+        if kmax > limit:
             raise UnstableRun(t, f"curvature exploded (max kappa ~ {kmax:.3g})",
                               "reduce time.dt or increase grid.points")
         if self.gauge == "lambda3":       # explicit: -(omega^2 - wbar^2) psi, 2i (omega - wbar)..
