@@ -13,10 +13,34 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..jit import Kernel
 from ..parts import Contribution, Effect
 from ..shapes import common_period
 
 __all__ = ["KMDInteraction"]
+
+
+def _pair_field(X, strength, out):
+    """The loop form of :meth:`KMDInteraction.velocity` (compiled): out (nf, N, 3) from X
+    (nf, N, 3) and strength 2 Gamma (nf,)."""
+    nf, n = X.shape[0], X.shape[1]
+    for j in range(nf):
+        for i in range(n):
+            vx = 0.0
+            vy = 0.0
+            for k in range(nf):
+                if k != j:
+                    dx = X[j, i, 0] - X[k, i, 0]
+                    dy = X[j, i, 1] - X[k, i, 1]
+                    w = strength[k] / (dx * dx + dy * dy)
+                    vx -= w * dy
+                    vy += w * dx
+            out[j, i, 0] = vx
+            out[j, i, 1] = vy
+            out[j, i, 2] = 0.0
+
+
+_PAIR_FIELD = Kernel(_pair_field)
 
 
 class KMDInteraction(Effect):
@@ -58,6 +82,11 @@ class KMDInteraction(Effect):
         Only X (nf, N, 3) is used.
         """
         X = np.asarray(X, dtype=float)
+        kernel = _PAIR_FIELD.get()
+        if kernel is not None:
+            v = np.empty_like(X)
+            kernel(X, 2.0 * self.circulation, v)
+            return v
         dx = X[:, None, :, 0] - X[None, :, :, 0]                    # (j, k, N)
         dy = X[:, None, :, 1] - X[None, :, :, 1]
         r2 = dx * dx + dy * dy

@@ -14,7 +14,7 @@ from .. import jit
 from ..jit import Kernel
 from ..spectral import planned
 
-__all__ = ["available", "CurvatureFlowKernels"]
+__all__ = ["available", "CurvatureFlowKernels", "VortexKernels", "NORMAL_PART", "ORTHONORMAL"]
 
 
 def available() -> bool:
@@ -74,6 +74,123 @@ def _covariant_symbol(k, scale, wbar, out):
 _BASE, _SOURCES, _SYMBOL = Kernel(_base_rates), Kernel(_sources), Kernel(_covariant_symbol)
 _BASE_JIT = _BASE.get()          # called by _rates (a compiled function calls compiled ones)
 _RATES = Kernel(_rates)
+
+
+def _normal_part(v, frames, out):
+    """out = v.U + i v.V per point: v (nf, N, 3), frames (nf, N, 3, 3) rows T, U, V."""
+    for j in range(v.shape[0]):
+        for i in range(v.shape[1]):
+            a = v[j, i, 0] * frames[j, i, 1, 0] + v[j, i, 1] * frames[j, i, 1, 1] \
+                + v[j, i, 2] * frames[j, i, 1, 2]
+            b = v[j, i, 0] * frames[j, i, 2, 0] + v[j, i, 1] * frames[j, i, 2, 1] \
+                + v[j, i, 2] * frames[j, i, 2, 2]
+            out[j, i] = complex(a, b)
+
+
+def _orthonormal(frames, out):
+    """base.orthonormalize of each (3, 3) frame of frames (nf, 9) (complex storage of the
+    rows T, U, V), as a loop: T normalized, U orthogonalized to T and normalized, V = T x U."""
+    for f in range(frames.shape[0]):
+        t0, t1, t2 = frames[f, 0].real, frames[f, 1].real, frames[f, 2].real
+        u0, u1, u2 = frames[f, 3].real, frames[f, 4].real, frames[f, 5].real
+        r = np.sqrt(t0 * t0 + t1 * t1 + t2 * t2)
+        t0, t1, t2 = t0 / r, t1 / r, t2 / r
+        d = u0 * t0 + u1 * t1 + u2 * t2
+        u0, u1, u2 = u0 - d * t0, u1 - d * t1, u2 - d * t2
+        r = np.sqrt(u0 * u0 + u1 * u1 + u2 * u2)
+        u0, u1, u2 = u0 / r, u1 / r, u2 / r
+        out[f, 0, 0], out[f, 0, 1], out[f, 0, 2] = t0, t1, t2
+        out[f, 1, 0], out[f, 1, 1], out[f, 1, 2] = u0, u1, u2
+        out[f, 2, 0] = t1 * u2 - t2 * u1
+        out[f, 2, 1] = t2 * u0 - t0 * u2
+        out[f, 2, 2] = t0 * u1 - t1 * u0
+
+
+NORMAL_PART, ORTHONORMAL = Kernel(_normal_part), Kernel(_orthonormal)
+
+
+# --- vortex filaments (VortexFilaments.kinematics and explicit with an interaction) ----------
+def _derivative(vhat, scale, k, w, out):
+    """out = vhat i (scale k + w): the spectrum of (d_s + i w) v_perp (k: odd wavenumbers)."""
+    for f in range(vhat.shape[0]):
+        for j in range(vhat.shape[1]):
+            out[f, j] = vhat[f, j] * (1j * (scale[f] * k[j] + w[f]))
+
+
+def _vortex_terms(both, dv, vp, scale, w, gamma, psi_s, q, cq, rho, sums, field):
+    """psi_s, q = i Gamma psi + v_perp, cq = (d_s + i w) q, rho = Re(conj(psi) v_perp) and
+    field = rho + i G, G = Im(conj(psi) cq); sums (nf, 2) of rho and G over the grid."""
+    for f in range(both.shape[1]):
+        s_rho = 0.0
+        s_g = 0.0
+        for j in range(both.shape[2]):
+            p = both[0, f, j]
+            ps = scale[f] * both[1, f, j]
+            psi_s[f, j] = ps
+            c = 1j * gamma[f] * (ps + 1j * w[f] * p) + dv[f, j]
+            cq[f, j] = c
+            v = vp[f, j]
+            q[f, j] = 1j * gamma[f] * p + v
+            r = p.real * v.real + p.imag * v.imag
+            g = p.real * c.imag - p.imag * c.real
+            rho[f, j] = r
+            s_rho += r
+            s_g += g
+            field[f, j] = complex(r, g)
+        sums[f, 0] = s_rho
+        sums[f, 1] = s_g
+
+
+def _vortex_rates(anti, psi, psi_s, cq, rho, scale, w, c, w_tan, theta, out):
+    """W - i theta = (L/2pi) (anti - anti[0]) (W(0) = theta(0) = 0), c = cq + W psi and out =
+    rho psi + W (psi_s + i w psi) - i theta psi (scale here: L/2pi)."""
+    for f in range(anti.shape[0]):
+        a0 = scale[f] * anti[f, 0]
+        for j in range(anti.shape[1]):
+            a = scale[f] * anti[f, j] - a0
+            wt, th = a.real, -a.imag
+            w_tan[f, j] = wt
+            theta[f, j] = th
+            p = psi[f, j]
+            c[f, j] = cq[f, j] + wt * p
+            out[f, j] = rho[f, j] * p + wt * (psi_s[f, j] + 1j * w[f] * p) - 1j * th * p
+
+
+def _dispersion(fpsi, vhat, scale, k, w, out):
+    """out = fpsi - (scale k + w)^2 vhat: the spectrum of psi's explicit rate."""
+    for f in range(fpsi.shape[0]):
+        for j in range(fpsi.shape[1]):
+            x = scale[f] * k[j] + w[f]
+            out[f, j] = fpsi[f, j] - (x * x) * vhat[f, j]
+
+
+def _vortex_base(frames, c0, q0, out_frames, out_points):
+    """Base frame and point rates of every filament (theta(0) = W(0) = 0), as _base_rates."""
+    for f in range(c0.shape[0]):
+        a, b = c0[f].real, c0[f].imag
+        for i in range(3):
+            t, u, v = frames[9 * f + i].real, frames[9 * f + 3 + i].real, frames[9 * f + 6 + i].real
+            out_frames[9 * f + i] = a * u + b * v
+            out_frames[9 * f + 3 + i] = -a * t
+            out_frames[9 * f + 6 + i] = -b * t
+            out_points[3 * f + i] = q0[f].real * u + q0[f].imag * v
+
+
+class VortexKernels:
+    """The compiled kernels, FFT plans and work arrays of nf vortex filaments of n points."""
+
+    def __init__(self, nf: int, n: int):
+        self.derivative, self.terms = _DERIVATIVE.get(), _TERMS.get()
+        self.rates, self.dispersion, self.base = _RATES_V.get(), _DISPERSION.get(), _VBASE.get()
+        self.normal_part, self.orthonormal = NORMAL_PART.get(), ORTHONORMAL.get()
+        self.both, self.both_in = planned("ifft", (2, nf, n))
+        self.fft, self.fft_in = planned("fft", (nf, n))
+        self.ifft, self.ifft_in = planned("ifft", (nf, n))
+        self.sums = np.zeros((nf, 2))
+
+
+_DERIVATIVE, _TERMS, _RATES_V = Kernel(_derivative), Kernel(_vortex_terms), Kernel(_vortex_rates)
+_DISPERSION, _VBASE = Kernel(_dispersion), Kernel(_vortex_base)
 
 
 class CurvatureFlowKernels:

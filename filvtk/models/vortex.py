@@ -51,12 +51,13 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial import cKDTree
 
-from ..curve import curve_frame, reconstruct, uniform_twist_gauge
+from ..curve import curve_frame, reconstruct, reconstruct_many, uniform_twist_gauge
 from ..errors import RunEnded, UnstableRun
 from ..parts import Geometry, Model
 from ..schema import Key, positive
 from ..spectral import Grid, fft, ifft
 from ..timesteppers import get_scheme, imaginary_axis_unstable_band
+from . import _kernels
 from .base import (
     TWO_PI,
     Layout,
@@ -105,7 +106,8 @@ class _Kinematics:
     rho: np.ndarray        # Re(conj(psi) v_perp)
     g: np.ndarray          # Im(conj(psi) c)
     vhat: np.ndarray | None   # Fourier coefficients of v_perp (None without interaction)
-    X: list | None         # reconstructed curves and frames (None without interaction)
+    X: np.ndarray | None   # reconstructed curves (nf, N, 3) (None without interaction)
+    frames: np.ndarray | None  # and their frames (nf, N, 3, 3)
 
 
 class VortexFilaments(Model):
@@ -157,6 +159,9 @@ class VortexFilaments(Model):
         self._sigma = np.zeros(lay.size, dtype=complex)
         self._f = np.zeros(lay.size, dtype=complex)
         self._last: tuple | None = None
+        self._fast = None
+        if self.effects and _kernels.available():
+            self._fast = _kernels.VortexKernels(nf, n)
         self._d0 = self.min_separation([c.X for c in curves]) if nf > 1 else np.inf
 
     def _pack_initial(self, curves) -> np.ndarray:
@@ -190,6 +195,17 @@ class VortexFilaments(Model):
         return [reconstruct(length[j], psi[j], w[j], orthonormalize(frames[j]), x0[j],
                             shift=self.shifts[j]) for j in range(self.nf)]
 
+    def _geometry(self, u: np.ndarray, psi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """X (nf, N, 3) and frames (nf, N, 3, 3) of every filament (as :meth:`curves`)."""
+        length, _, w, frames, x0 = self.unpack(u)
+        orthonormal = _kernels.ORTHONORMAL.get()
+        if orthonormal is None:
+            base = np.stack([orthonormalize(fr) for fr in frames])
+        else:
+            base = np.empty((self.nf, 3, 3))
+            orthonormal(u[self._frame].reshape(self.nf, 9), base)
+        return reconstruct_many(length, psi, w, base, x0, self.shifts)
+
     # --- the split u_t = f(u) + sigma(u) u ---------------------------------------------------
     def symbol(self, t: float, u: np.ndarray) -> np.ndarray:
         """i Gamma_loc (-((2pi/L) k + w)^2) on each filament's psi block, 0 elsewhere."""
@@ -202,6 +218,8 @@ class VortexFilaments(Model):
 
     def kinematics(self, u: np.ndarray) -> _Kinematics:
         """Normal and tangential velocity, c, theta and the interaction at state u."""
+        if self._fast is not None:
+            return self._kinematics_compiled(u)
         length, phat, w, _, _ = self.unpack(u)
         scale = (TWO_PI / length)[:, None]
         wc = w[:, None]
@@ -210,10 +228,10 @@ class VortexFilaments(Model):
         gamma = 1j * self.local_circulation[:, None]
         cq = gamma * (psi_s + 1j * wc * psi)                       # (d_s + i w)(i Gamma psi)
         q = gamma * psi
-        vhat = rec = None
+        vhat = X = frames = None
         if self.effects:
-            rec = self.curves(u, psi)
-            vp = self._normal_interaction(rec, psi, length)
+            X, frames = self._geometry(u, psi)
+            vp = self._normal_interaction(X, frames, psi, length)
             q = q + vp
             vhat = fft(vp)
             cq = cq + ifft(vhat * (1j * (scale * self.grid.k_odd + wc)))
@@ -225,14 +243,47 @@ class VortexFilaments(Model):
         anti = ifft(hat * self.grid._inv_ik) * (length / TWO_PI)[:, None]
         anti -= anti[:, :1]
         w_tan, theta = anti.real, -anti.imag
-        kin = _Kinematics(psi, psi_s, q, w_tan, cq + w_tan * psi, theta, rho, g, vhat, rec)
+        kin = _Kinematics(psi, psi_s, q, w_tan, cq + w_tan * psi, theta, rho, g, vhat, X, frames)
         self._last = (u.copy(), kin)                    # check() reuses it for the same state
         return kin
 
-    def _normal_interaction(self, rec, psi, length) -> np.ndarray:
+    def _kinematics_compiled(self, u: np.ndarray) -> _Kinematics:
+        """kinematics() with an interaction, its pointwise terms compiled (same formulas); the
+        explicit rate's spectrum ``kin.fpsi`` and the grid sums of rho and G come with it."""
+        k = self._fast
+        length, phat, w, _, _ = self.unpack(u)
+        scale = TWO_PI / length
+        np.multiply(phat[None], self._d[:, None, :], out=k.both_in)
+        both = k.both()
+        psi = both[0].copy()
+        X, frames = self._geometry(u, psi)
+        vp = self._normal_interaction(X, frames, psi, length)
+        k.fft_in[...] = vp
+        vhat = k.fft().copy()
+        k.derivative(vhat, scale, self.grid.k_odd, w, k.ifft_in)
+        dv = k.ifft()                                             # (d_s + i w) v_perp
+        shape = psi.shape
+        psi_s, q, cq, c = (np.empty(shape, dtype=complex) for _ in range(4))
+        rho, g_field, w_tan, theta = np.empty(shape), k.fft_in, np.empty(shape), np.empty(shape)
+        k.terms(both, dv, vp, scale, w, self.local_circulation, psi_s, q, cq, rho, k.sums,
+                g_field)
+        np.multiply(k.fft(), self.grid._inv_ik, out=k.ifft_in)   # of rho + i G
+        anti = k.ifft()
+        k.rates(anti, psi, psi_s, cq, rho, length / TWO_PI, w, c, w_tan, theta, k.fft_in)
+        fpsi = np.empty(shape, dtype=complex)
+        k.dispersion(k.fft(), vhat, scale, self.grid.k, w, fpsi)
+        kin = _Kinematics(psi, psi_s, q, w_tan, c, theta, rho, None, vhat, X, frames)
+        kin.fpsi, kin.sums = fpsi, k.sums / self.n
+        self._last = (u.copy(), kin)
+        return kin
+
+    def _kinematics_of(self, u: np.ndarray) -> _Kinematics:
+        """The kinematics of state u: the last evaluation's when it was of the same state."""
+        last = self._last
+        return last[1] if last is not None and np.array_equal(last[0], u) else self.kinematics(u)
+
+    def _normal_interaction(self, X, frames, psi, length) -> np.ndarray:
         """v_perp = v.U + i v.V of the effects' explicit velocity v (summed), (nf, N)."""
-        X = np.stack([r.X for r in rec])
-        frames = np.stack([r.frame for r in rec])                  # (nf, N, 3, 3)
         T, U, V = frames[:, :, 0], frames[:, :, 1], frames[:, :, 2]
         kappa_b = psi.real[..., None] * V - psi.imag[..., None] * U
         geometry = Geometry(X, T, length, kappa_b)
@@ -243,9 +294,16 @@ class VortexFilaments(Model):
                 v = part if v is None else v + part
         if v is None:
             v = np.zeros_like(X)
+        normal_part = _kernels.NORMAL_PART.get()
+        if normal_part is not None:
+            out = np.empty(v.shape[:2], dtype=complex)
+            normal_part(np.ascontiguousarray(v), frames, out)
+            return out
         return np.einsum("jnc,jnc->jn", v, U) + 1j * np.einsum("jnc,jnc->jn", v, V)
 
     def explicit(self, t: float, u: np.ndarray) -> np.ndarray:
+        if self._fast is not None:
+            return self._explicit_compiled(u)
         kin = self.kinematics(u)
         length, _, w, frames, _ = self.unpack(u)
         n = self.n
@@ -268,10 +326,22 @@ class VortexFilaments(Model):
             f[x0] = point_rate(frames[j], kin.q[j, 0], 0.0)
         return f
 
+    def _explicit_compiled(self, u: np.ndarray) -> np.ndarray:
+        """explicit() from :meth:`_kinematics_compiled` (the same formulas)."""
+        kin = self._kinematics_compiled(u)
+        length, w = u[self._L].real, u[self._om].real
+        mean_rho, mean_g = kin.sums[:, 0], kin.sums[:, 1]
+        f = self._f.copy()
+        f[self._psi] = kin.fpsi.ravel()
+        f[self._L] = -length * mean_rho
+        f[self._om] = mean_rho * w + mean_g
+        self._fast.base(u[self._frame], kin.c[:, 0], kin.q[:, 0], f[self._frame], f[self._x0])
+        return f
+
     # --- output and guards ---------------------------------------------------------------------
     def fields(self, t: float, u: np.ndarray):
         """Point arrays, closedness and diagnostics of every filament at time t."""
-        kin = self.kinematics(u)
+        kin = self._kinematics_of(u)
         length, _, w, frames, x0 = self.unpack(u)
         fils, closure = [], []
         for j in range(self.nf):
@@ -309,7 +379,7 @@ class VortexFilaments(Model):
         return best
 
     def _node_velocity(self, kin: _Kinematics, a: int, i: int) -> np.ndarray:
-        frame = kin.X[a].frame[i]
+        frame = kin.frames[a, i]
         q = kin.q[a, i]
         return q.real * frame[1] + q.imag * frame[2] + kin.w_tan[a, i] * frame[0]
 
@@ -324,19 +394,18 @@ class VortexFilaments(Model):
         check_finite(t, u, self.layout)
         if self.nf < 2 or not hasattr(self.interaction, "pair_strain"):
             return
-        last = self._last
-        kin = last[1] if last is not None and np.array_equal(last[0], u) else self.kinematics(u)
-        if not all(np.isfinite(r.X).all() for r in kin.X):
+        kin = self._kinematics_of(u)
+        if not np.isfinite(kin.X).all():
             raise UnstableRun(t, "non-finite filament positions",
                               "the time step is too large for this scene, or the solution blew "
                               "up")
-        d, a, i, b, j, image = self._closest_pair([r.X for r in kin.X])
+        d, a, i, b, j, image = self._closest_pair(list(kin.X))
         spacing = float(np.max(u[self._L].real)) / self.n
         if d < RESOLVED_SEPARATION * spacing:
             raise RunEnded(t, f"the filaments collapsed: their minimum separation {d:.3g} is "
                               f"below {RESOLVED_SEPARATION:g} grid spacings (spacing "
                               f"{spacing:.3g}), the least N = {self.n} resolves")
-        r = kin.X[a].X[i] - kin.X[b].X[j] - image
+        r = kin.X[a, i] - kin.X[b, j] - image
         rate = 2.0 * float(r @ (self._node_velocity(kin, a, i) - self._node_velocity(kin, b, j)))
         ahead = d * d + CHECK_HORIZON * dt * min(rate, 0.0)
         strain = self.interaction.pair_strain * float(np.max(np.abs(self.circulation)))
