@@ -159,6 +159,7 @@ class VortexFilaments(Model):
         self._sigma = np.zeros(lay.size, dtype=complex)
         self._f = np.zeros(lay.size, dtype=complex)
         self._last: tuple | None = None
+        self._separation: tuple | None = None      # (kinematics, minimum separation) of check
         self._fast = None
         if self.effects and _kernels.available():
             self._fast = _kernels.VortexKernels(nf, n)
@@ -355,7 +356,9 @@ class VortexFilaments(Model):
                 "total_twist": [float(x) for x in length * w / TWO_PI],
                 "closure_error": max(closure)}
         if self.nf > 1:
-            diag["min_separation"] = self.min_separation([f["X"] for f in fils])
+            seen = self._separation                  # check() of this state found it already
+            diag["min_separation"] = (seen[1] if seen is not None and seen[0] is kin
+                                      else self.min_separation([f["X"] for f in fils]))
         return fils, self.closed, diag
 
     def min_separation(self, X: list) -> float:
@@ -400,6 +403,7 @@ class VortexFilaments(Model):
                               "the time step is too large for this scene, or the solution blew "
                               "up")
         d, a, i, b, j, image = self._closest_pair(list(kin.X))
+        self._separation = (kin, d)
         spacing = float(np.max(u[self._L].real)) / self.n
         if d < RESOLVED_SEPARATION * spacing:
             raise RunEnded(t, f"the filaments collapsed: their minimum separation {d:.3g} is "

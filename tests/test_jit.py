@@ -1,0 +1,145 @@
+"""The compiled kernels (filvtk.jit, numba) against the numpy code they replace, and the
+numpy fallback without numba (FILVTK_JIT=numpy, as where numba has no wheel)."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from filvtk import jit
+
+ROOT = Path(__file__).resolve().parents[1]
+needs_numba = pytest.mark.skipif(not jit.enabled(), reason="numba not installed or switched off")
+
+
+@pytest.fixture
+def numpy_code(monkeypatch):
+    """Call ``numpy_code(fn, *args)`` to run fn with the kernels switched off."""
+    def call(fn, *args):
+        with monkeypatch.context() as m:
+            m.setattr(jit, "_ENABLED", False)
+            return fn(*args)
+    return call
+
+
+def _smooth_psi(n: int, seed: int) -> np.ndarray:
+    rng = np.random.default_rng(seed)
+    k = np.fft.fftfreq(n, 1.0 / n)
+    return np.fft.ifft(np.fft.fft(rng.normal(size=n) + 1j * rng.normal(size=n))
+                       * np.exp(-np.abs(k) / 6)) * 5
+
+
+@needs_numba
+def test_reconstruct_many_matches_reconstruct(numpy_code):
+    from filvtk import curve
+
+    n, shifts = 512, [np.array([0.0, 0.0, 2 * np.pi]), None]
+    psi = np.stack([_smooth_psi(n, 1), _smooth_psi(n, 2)])
+    args = (np.array([7.0, 6.5]), psi, np.array([0.3, -0.2]),
+            np.stack([np.eye(3), np.eye(3)[[1, 2, 0]]]), np.array([[0.1, 0.2, 0.3], [1, 0, 0]]))
+    for order in (4, 6):
+        X, frames = curve.reconstruct_many(*args, shifts, order)
+        X0, frames0 = numpy_code(curve.reconstruct_many, *args, shifts, order)
+        assert np.abs(X - X0).max() < 1e-12 and np.abs(frames - frames0).max() < 1e-12
+        # orthonormal frames by construction
+        gram = np.einsum("fnij,fnkj->fnik", frames, frames)
+        assert np.abs(gram - np.eye(3)).max() < 1e-12
+
+
+@needs_numba
+@pytest.mark.parametrize("periodic", [False, True])
+def test_biot_savart_pair_sums_match_numpy(numpy_code, periodic):
+    from filvtk.effects.biot_savart import BiotSavart
+
+    n = 128
+    a = 2 * np.pi * np.arange(n) / n
+    if periodic:
+        X = np.stack([np.stack([s * 0.5 + 0.3 * np.cos(a), 0.3 * np.sin(a), a], -1)
+                      for s in (-1, 1)])
+        bs = BiotSavart([1.0, -1.0], 0.05, n, [7.0, 7.0], shift=[0, 0, 2 * np.pi])
+        lengths = [7.0, 7.0]
+    else:
+        X = np.stack([np.cos(a) + 0.1 * np.cos(3 * a), np.sin(a), 0.2 * np.sin(2 * a)], -1)[None]
+        bs = BiotSavart([1.0], 0.01, n, [6.5])
+        lengths = [6.5]
+    T = np.gradient(X, axis=1)
+    T /= np.linalg.norm(T, axis=-1, keepdims=True)
+    kb = np.zeros_like(X)
+    u = bs.induced_velocity(X, T, kb, lengths)
+    u0 = numpy_code(bs.induced_velocity, X, T, kb, lengths)
+    assert np.abs(u - u0).max() < 1e-11 * np.abs(u0).max()
+
+
+@needs_numba
+def test_kmd_field_matches_numpy(numpy_code):
+    from filvtk.effects.kmd import KMDInteraction
+
+    rng = np.random.default_rng(3)
+    X = rng.normal(size=(3, 64, 3))
+    kmd = KMDInteraction([1.0, -1.0, 0.5])
+    v, v0 = kmd.velocity(X), numpy_code(kmd.velocity, X)
+    assert np.abs(v - v0).max() < 1e-13 * np.abs(v0).max()
+
+
+def _model(example: str, steps: int):
+    from filvtk import load_scene
+    from filvtk.simulation import Simulation
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        sim = Simulation(load_scene(ROOT / "examples" / f"{example}.toml",
+                                    overrides={"grid.points": 128}), progress=False)
+    sim.advance(steps)
+    return sim.model, sim.stepper.u
+
+
+@needs_numba
+@pytest.mark.parametrize("example, tol", [("thesis_curve", 1e-12), ("vortex_pair", 1e-9)])
+def test_compiled_rates_match_numpy(monkeypatch, example, tol):
+    """The compiled explicit rate and symbol equal the numpy code's (the vortex pair's high
+    modes carry (scale k)^2 times the rounding of v_perp: 1e-9 relative)."""
+    model, u = _model(example, 40)
+    f, sigma = model.explicit(0.0, u), model.symbol(0.0, u).copy()
+    monkeypatch.setattr(model, "_fast", None)
+    f0, sigma0 = model.explicit(0.0, u), model.symbol(0.0, u)
+    assert np.abs(f - f0).max() < tol * np.abs(f0).max()
+    assert np.abs(sigma - sigma0).max() <= 1e-14 * np.abs(sigma0).max()
+
+
+def _short_run(env: dict) -> dict:
+    code = ("import json, sys, numpy as np, filvtk\n"
+            "from filvtk.simulation import Simulation\n"
+            "s = Simulation(filvtk.load_scene(sys.argv[1], overrides={'time.end': 0.05, "
+            "'grid.points': 64}), progress=False)\n"
+            "s.advance(s.total_steps)\n"
+            "print(json.dumps({'u': [[z.real, z.imag] for z in s.stepper.u], "
+            "'numba': 'numba' in sys.modules, 'jit': filvtk.jit.backend()}))\n")
+    out = subprocess.run([sys.executable, "-c", code, str(ROOT / "examples" / "thesis_curve.toml")],
+                         env=env, capture_output=True, text=True, check=True)
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def test_numpy_fallback_runs_without_numba_and_agrees():
+    """FILVTK_JIT=numpy never imports numba and gives the compiled run's state to rounding."""
+    env = dict(os.environ, FILVTK_JIT="numpy")
+    plain = _short_run(env)
+    assert plain["jit"] == "numpy" and not plain["numba"]
+    if jit.enabled():
+        compiled = _short_run(dict(os.environ, FILVTK_JIT="numba"))
+        assert compiled["jit"] == "numba"
+        a, b = np.array(plain["u"]), np.array(compiled["u"])
+        assert np.abs(a - b).max() < 1e-10 * np.abs(a).max()
+
+
+def test_bad_jit_setting_is_refused():
+    out = subprocess.run([sys.executable, "-c", "import filvtk.jit"],
+                         env=dict(os.environ, FILVTK_JIT="cython"), capture_output=True,
+                         text=True, check=False)
+    assert out.returncode != 0 and "FILVTK_JIT='cython'" in out.stderr
