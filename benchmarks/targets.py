@@ -13,8 +13,9 @@ Measured in one process, interleaved, so that the machine's drift hits every fig
   output into a temporary folder, set-up included.
 
 Every figure is the median over ``--rounds`` rounds (each round times every case once, in
-turn) with its min and max; ``ratio`` is the median of the per-round ratios to the
-yardstick measured in the same round.  The first round, which pays numba's compiling or
+turn) with its min and max; ``cpu_ratio_to_yardstick`` is the median of the per-round
+ratios to the yardstick measured in the same round, in process CPU time (a loaded machine
+stretches wall time much more than CPU time).  The first round, which pays numba's compiling or
 loading of its cache when numba is used, is reported on its own (``first``) and not in the
 medians.  Targets: curvature flow >= 50 000 steps/s, vortex pair >= 3000 steps/s and its run
 <= 0.6 s, Biot-Savart >= 5x faster than before issue 18.
@@ -42,16 +43,17 @@ ROOT = Path(__file__).resolve().parents[1]
 EXAMPLES = ROOT / "examples"
 
 
-def yardstick(repeats: int = 2000) -> float:
-    """Seconds of one 256-point complex FFT round trip (numpy), the best of 5 batches."""
+def yardstick(repeats: int = 2000) -> tuple[float, float]:
+    """Wall and CPU seconds of one 256-point complex FFT round trip (numpy), the best of 5."""
     x = np.exp(1j * np.arange(256.0))
-    best = np.inf
+    best, best_cpu = np.inf, np.inf
     for _ in range(5):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         for _ in range(repeats):
             np.fft.ifft(np.fft.fft(x))
         best = min(best, (time.perf_counter() - t0) / repeats)
-    return best
+        best_cpu = min(best_cpu, (time.process_time() - c0) / repeats)
+    return best, best_cpu
 
 
 class Stepping:
@@ -68,12 +70,13 @@ class Stepping:
         self.start = self.sim.state_dict()
         self.steps = steps
 
-    def __call__(self) -> float:
+    def __call__(self) -> tuple[float, float]:
         sim = self.sim
         sim.load_state(self.start)
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         sim.advance(sim.step + self.steps)
-        return (time.perf_counter() - t0) / self.steps
+        return ((time.perf_counter() - t0) / self.steps,
+                (time.process_time() - c0) / self.steps)
 
 
 class RingVelocity:
@@ -89,21 +92,22 @@ class RingVelocity:
         self.lengths = np.array([2 * np.pi * radius])
         self.bs = BiotSavart([1.0], core, n, self.lengths)
 
-    def __call__(self) -> float:
-        t0 = time.perf_counter()
+    def __call__(self) -> tuple[float, float]:
+        t0, c0 = time.perf_counter(), time.process_time()
         self.u = self.bs.induced_velocity(self.X, self.T, self.kb, self.lengths)
-        return time.perf_counter() - t0
+        return time.perf_counter() - t0, time.process_time() - c0
 
 
-def pair_run() -> float:
-    """Wall seconds of filvtk.run of examples/vortex_pair.toml with its output."""
+def pair_run() -> tuple[float, float]:
+    """Wall and CPU seconds (this process) of filvtk.run of examples/vortex_pair.toml with its
+    output (the background writer's process not counted in CPU)."""
     from filvtk import load_scene
     from filvtk.simulation import run
 
     with tempfile.TemporaryDirectory() as tmp:
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         run(load_scene(EXAMPLES / "vortex_pair.toml"), Path(tmp) / "run", progress=False)
-        return time.perf_counter() - t0
+        return time.perf_counter() - t0, time.process_time() - c0
 
 
 def summary(values: list[float], scale: float = 1.0) -> dict:
@@ -117,6 +121,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--quick", action="store_true", help="fewer steps, no full run")
     args = parser.parse_args(argv)
     import filvtk
+
+    try:
+        from filvtk.jit import backend as jit_backend
+    except ImportError:                      # a tree from before filvtk.jit
+        def jit_backend():
+            return "numpy"
 
     t_import = time.perf_counter()
     cases = {"curvature_flow": lambda: Stepping("thesis_curve", 200 if args.quick else 800),
@@ -132,22 +142,28 @@ def main(argv: list[str] | None = None) -> int:
         built["vortex_pair_run"] = pair_run
         first["vortex_pair_run"] = pair_run()
     times = {name: [] for name in built}
+    cpus = {name: [] for name in built}
     ratios = {name: [] for name in built}
-    yard = []
+    yard, yard_cpu = [], []
     for _ in range(args.rounds):
-        y = yardstick()
+        y, yc = yardstick()
         yard.append(y)
+        yard_cpu.append(yc)
         for name, case in built.items():
-            t = case()
+            t, c = case()
             times[name].append(t)
-            ratios[name].append(t / y)
-    result = {"filvtk": str(Path(filvtk.__file__).parent), "setup_seconds": setup,
-              "rounds": args.rounds, "yardstick_fft256_roundtrip_us": summary(yard, 1e6),
-              "first": first}
+            cpus[name].append(c)
+            ratios[name].append(c / yc)
+    result = {"filvtk": str(Path(filvtk.__file__).parent), "jit": jit_backend(),
+              "setup_seconds": setup, "rounds": args.rounds,
+              "yardstick_fft256_roundtrip_us": summary(yard, 1e6),
+              "yardstick_cpu_us": summary(yard_cpu, 1e6), "first": first}
     for name in built:
-        entry = {"seconds": summary(times[name]), "ratio_to_yardstick": summary(ratios[name])}
+        entry = {"seconds": summary(times[name]), "cpu_seconds": summary(cpus[name]),
+                 "cpu_ratio_to_yardstick": summary(ratios[name])}
         if name in ("curvature_flow", "vortex_pair"):
             entry["steps_per_second"] = summary([1.0 / t for t in times[name]])
+            entry["steps_per_cpu_second"] = summary([1.0 / t for t in cpus[name]])
         result[name] = entry
     print(json.dumps(result, indent=1))
     return 0
