@@ -4,13 +4,14 @@ Cases (each at N = 256, 512, ..., 8192, in a fresh process so that its peak memo
 
 - ``curvature_flow``: examples/thesis_curve.toml (SBDF4), O(N log N) expected;
 - ``vortex_pair``: examples/vortex_pair.toml (CNLF, KMD), O(N log N);
-- ``rod``: examples/clover.toml (SBDF3, ramp contact), a quarter into the run so that the
+- ``rod``: examples/clover.toml (SBDF3, ramp contact), at t = 1 (800 steps in), when the
   strands are in contact; O(N log N) plus the O(N) contact;
 - ``biot_savart``: one full Biot-Savart velocity evaluation on a closed ring
   (``BiotSavart.induced_velocity``), O(N^2).
 
 The steppers run at the example's dt (the stiffness is removed: dt does not depend on N), a
-few steps past the start-up; ``seconds`` is the median of 5 timed batches (min and max
+few steps past the start-up, in blocks of CHECK_EVERY steps with their stability check (as a
+run steps); ``seconds`` per step is the median of 5 timed batches (min and max
 beside it), ``cpu_seconds`` the same in process CPU time (less sensitive to a loaded machine).
 Memory: ``traced_peak_bytes`` is the largest memory numpy and Python allocated at once while
 stepping (tracemalloc, the model's working memory), ``peak_rss_bytes`` the process's peak
@@ -66,7 +67,7 @@ def _batches(call, batches: int = 5, budget: float = 0.15) -> dict:
 def measure(case: str, n: int) -> dict:
     """One (case, N) in this process."""
     from filvtk import jit, load_scene
-    from filvtk.simulation import Simulation
+    from filvtk.simulation import CHECK_EVERY, Simulation
 
     t0 = time.perf_counter()
     if case == "biot_savart":
@@ -86,16 +87,19 @@ def measure(case: str, n: int) -> dict:
             scene = load_scene(EXAMPLES / f"{CASES[case]}.toml",
                                overrides={"grid.points": n})
             sim = Simulation(scene, progress=False)
-        sim.advance(sim.total_steps // 4 if case == "rod" else 8)
+        sim.advance(800 if case == "rod" else 8)     # the rod: t = 1, strands in contact
         start = sim.state_dict()
 
-        def call():
-            if sim.step + 8 > sim.total_steps:
+        def call():                  # one block of CHECK_EVERY steps, its check included
+            if sim.step + 2 * CHECK_EVERY > sim.total_steps:
                 sim.load_state(start)
-            sim.advance(sim.step + 1)
+            sim.advance(sim.step + CHECK_EVERY)
     setup = time.perf_counter() - t0
     result = {"case": case, "N": n, "jit": jit.backend(), "setup_seconds": setup}
-    result.update(_batches(call))
+    timing = _batches(call)
+    if case != "biot_savart":
+        timing = {k: v / CHECK_EVERY for k, v in timing.items()}
+    result.update(timing)
     tracemalloc.start()
     call()
     result["traced_peak_bytes"] = tracemalloc.get_traced_memory()[1]

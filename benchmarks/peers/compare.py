@@ -43,9 +43,13 @@ EXAMPLES = {"clover": "localized", "plectoneme": "sine"}
 LAWS = ("ramp", "ring")
 
 
-def pyelastica(example: str, law: str, runs: Path, rerun: bool) -> dict:
-    """Summary and frames of one PyElastica run (run now if missing or ``rerun``)."""
+def pyelastica(example: str, law: str, runs: Path, rerun: bool, run: bool = True
+               ) -> dict | None:
+    """Summary and frames of one PyElastica run (run now if missing or ``rerun``; None when
+    missing and not ``run``)."""
     out = runs / f"pe_{EXAMPLES[example]}_{law}"
+    if not run and not out.with_suffix(".json").is_file():
+        return None
     if rerun or not out.with_suffix(".json").is_file():
         python = HERE / ".venv" / "bin" / "python"
         if not python.is_file():
@@ -112,6 +116,8 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--runs", default="out/bench/peers", help="PyElastica results")
     parser.add_argument("--rerun", action="store_true", help="run PyElastica again")
+    parser.add_argument("--no-run", action="store_true",
+                        help="report missing PyElastica results as missing, do not run them")
     parser.add_argument("--out", default="out/bench")
     args = parser.parse_args(argv)
     runs = Path(args.runs)
@@ -129,7 +135,10 @@ def main(argv: list[str] | None = None) -> int:
                 "max_link_change": float(np.max(np.abs(fv["link"] - fv["link"][0])))}
         entry = {"filvtk": ours}
         for law in LAWS:
-            pe = pyelastica(example, law, runs, args.rerun)
+            pe = pyelastica(example, law, runs, args.rerun, not args.no_run)
+            if pe is None:
+                entry[f"pyelastica_{law}"] = "missing"
+                continue
             s = pe["summary"]
             dt = s["args"]["dt"]
             entry[f"pyelastica_{law}"] = {
