@@ -583,12 +583,32 @@ def reconstruct(L: float, psi, omega, frame0, X0, shift=None, order: int = 6
                           frame_closure=frame_closure, tangent_closure=tangent_closure)
 
 
-def frames_and_points(L: float, psi: np.ndarray, omega, frame0, X0, order: int = 4
-                      ) -> tuple[np.ndarray, np.ndarray]:
+def frames_and_points(L: float, psi: np.ndarray, omega, frame0, X0, order: int = 4,
+                      compiled: bool = False) -> tuple[np.ndarray, np.ndarray]:
     """(X, frame) of a closed curve as :func:`reconstruct` gives them, without its closure
-    diagnostics (the per-step path of a model: ``psi`` complex (N,), order 4 by default)."""
-    X, frame, _, _ = _integrate(L, psi, omega, frame0, X0, order)
-    return X, frame
+    diagnostics (the per-step path of a model: ``psi`` complex (N,), order 4 by default).
+
+    ``compiled``: with numba, the rotations and their prefix product as one sequential
+    compiled loop (:func:`_frames_loops`; equal to the scan to rounding, not bitwise; a
+    uniform ``omega`` only); without numba, or False, the numpy code (bitwise as before).
+    """
+    kernel = _FRAMES.get() if compiled else None
+    if kernel is None:
+        X, frame, _, _ = _integrate(L, psi, omega, frame0, X0, order)
+        return X, frame
+    if order not in _MOMENT_WEIGHTS:
+        raise ValueError(f"Magnus order must be 4 or 6, got {order!r}")
+    n = psi.shape[-1]
+    scale = L / TWO_PI
+    generator = np.empty((3, n))
+    generator[0], generator[1], generator[2] = psi.real, psi.imag, omega
+    generator *= scale
+    moments = magnus_moments(generator, order)
+    frame = np.empty((1, n, 3, 3))
+    kernel(moments[:, None], np.ascontiguousarray(frame0, dtype=float)[None], frame)
+    frame = frame[0]
+    F, _ = cached_grid(n).antideriv(frame[:, 0, :].T, scale=scale)
+    return F.T + X0, frame
 
 
 def _integrate(L, psi, omega, frame0, X0, order):

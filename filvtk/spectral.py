@@ -69,7 +69,7 @@ def _run(kind: str, x: np.ndarray, n: int, dtype: str) -> np.ndarray:
     return plan().copy()
 
 
-def planned(kind: str, shape: tuple, n: int | None = None):
+def planned(kind: str, shape: tuple, n: int | None = None, private: bool = False):
     """A transform of one fixed input shape for a per-step path: ``(run, source)``.
 
     ``kind`` is ``"fft"``, ``"ifft"``, ``"rfft"`` or ``"irfft"`` (along the last axis; ``n``
@@ -77,7 +77,8 @@ def planned(kind: str, shape: tuple, n: int | None = None):
     input into (pyFFTW: the plan's own input buffer) and ``run()`` transforms what ``source``
     holds and returns the result, an array that the next ``run()`` overwrites (pyFFTW: the
     plan's output buffer, no copy).  The plan is the one :func:`fft` and the others use, so the
-    results are bitwise theirs.
+    results are bitwise theirs.  ``private``: a plan of its own (the same transform), whose
+    buffers no other caller of this shape shares.
     """
     shape = tuple(shape)
     n = shape[-1] if n is None else int(n)
@@ -90,7 +91,7 @@ def planned(kind: str, shape: tuple, n: int | None = None):
         transform = numpy_kind[kind]
         return (lambda: transform(source, axis=-1)), source
     key = (kind, shape, n)
-    plan = _PLANS.get(key)
+    plan = _PLANS.get(key) if not private else _plan(kind, shape, dtype, n)
     if plan is None:
         plan = _PLANS[key] = _plan(kind, shape, dtype, n)
     out, execute = plan.output_array, plan.execute

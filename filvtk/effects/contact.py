@@ -32,6 +32,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from ..errors import UnstableRun
+from ..jit import Kernel
 from ..parts import Contribution, Effect
 from ..schema import Key, positive
 
@@ -267,6 +268,9 @@ class ContactForce(Effect):
 
     def _moved(self, X: np.ndarray) -> float:
         """Largest squared displacement of a node since the last build."""
+        kernel = _MOVED.get()
+        if kernel is not None:
+            return kernel(X, self._built_at)
         moved = X - self._built_at
         return float(np.einsum("ij,ij->i", moved, moved).max())
 
@@ -299,6 +303,14 @@ class ContactForce(Effect):
         i, j = self.candidates(X)
         if len(i) == 0:
             return ContactResult(np.zeros((m, 3)), 0, np.inf, rods=self.rods)
+        kernel = _RAMP_PAIRS.get() if self._weight is not None and \
+            isinstance(self.law, RampLaw) else None
+        if kernel is not None:                  # the same sums as one compiled loop
+            force, d2 = np.empty((m, 3)), np.empty(len(i))
+            pairs, d2min = kernel(X, i, j, self.law.dc, self.law.k * self._weight,
+                                  self.cutoff * self.cutoff, force, d2)
+            return ContactResult(force, pairs, float(np.sqrt(d2min)), self.law, d2,
+                                 self._weight, self.rods)
         diff = X.take(i, axis=0)
         diff -= X.take(j, axis=0)
         d2 = np.einsum("ij,ij->i", diff, diff)
@@ -320,3 +332,46 @@ class ContactForce(Effect):
         pairs = int(np.count_nonzero(d2 < self.cutoff * self.cutoff))
         return ContactResult(force, pairs, float(np.sqrt(d2.min())), self.law, d2, self._weight,
                              self.rods, weights)
+
+
+def _ramp_pairs(X, i, j, dc, kw, cut2, force, d2):
+    """The ramp law's force on the listed pairs (i, j) as one loop (compiled with numba): the
+    sums of :meth:`ContactForce.evaluate`, each node's terms added in list order (inactive
+    pairs skipped, so the result does not depend on the list either), to rounding.  kw: the
+    stiffness K / ds times the pair weight.  Writes force (M, 3) and the squared distances d2
+    (K,); returns (active pairs, the smallest d2)."""
+    force[:] = 0.0
+    active, d2min = 0, np.inf
+    for p in range(i.shape[0]):
+        a, b = i[p], j[p]
+        x, y, z = X[a, 0] - X[b, 0], X[a, 1] - X[b, 1], X[a, 2] - X[b, 2]
+        q = x * x + y * y + z * z
+        d2[p] = q
+        d2min = min(d2min, q)
+        if q < cut2:
+            active += 1
+        d = np.sqrt(q)
+        if d < dc:
+            s = (dc - d) * kw / d
+            force[a, 0] += s * x
+            force[a, 1] += s * y
+            force[a, 2] += s * z
+            force[b, 0] -= s * x
+            force[b, 1] -= s * y
+            force[b, 2] -= s * z
+    return active, d2min
+
+
+_RAMP_PAIRS = Kernel(_ramp_pairs)
+
+
+def _moved_loop(X, built):
+    """Largest squared displacement of a row of X from built (compiled)."""
+    top = 0.0
+    for k in range(X.shape[0]):
+        x, y, z = X[k, 0] - built[k, 0], X[k, 1] - built[k, 1], X[k, 2] - built[k, 2]
+        top = max(top, x * x + y * y + z * z)
+    return top
+
+
+_MOVED = Kernel(_moved_loop)

@@ -56,6 +56,7 @@ from ..curve import frames_and_points, rotate_frame, uniform_twist_gauge
 from ..errors import UnstableRun
 from ..spectral import Grid, fft, ifft
 from ..twist import circle_material_frame, material_frame
+from . import _rod_kernels
 from .base import TWO_PI, Layout, base_rates, filament_fields, orthonormalize
 from .tension import TensionSolver
 
@@ -108,6 +109,8 @@ class Rod:
         self.kappa_max0 = float(np.max(np.abs(mat.psi)))
         self._sigma = np.zeros(lay.size, dtype=complex)
         self._sigma[self._om] = self._sigma_omega
+        #: the compiled head, force terms and tail (numba), None: the numpy code below
+        self._fast = _rod_kernels.RodKernels(self) if _rod_kernels.available() else None
 
     # --- set-up --------------------------------------------------------------------------------
     def _gauge_band(self, dt: float, n: int) -> int:
@@ -177,7 +180,10 @@ class Rod:
     # --- the split u_t = f(u) + sigma(u) u -----------------------------------------------------
     def _sigma_psi(self, wbar: float) -> np.ndarray:
         """-(Kb^3 / eta1)(A Kb - C <omega>), Kb = (2pi/L) k + frame twist (cached on <omega>)."""
-        if wbar != self._sigma_wbar:
+        if wbar != self._sigma_wbar and self._fast is not None:
+            self._sigma_cache = self._fast.sigma_psi(wbar)
+            self._sigma_wbar = wbar
+        elif wbar != self._sigma_wbar:
             kb = self._ks + (wbar - self._turn_twist)
             sigma = kb * kb
             sigma *= kb
@@ -223,6 +229,8 @@ class Rod:
         d_s Re(conj(psi) f) + Re(conj(psi) D f) = -C omega Im(conj psi D psi)
         - 2A Re(conj psi D^2 psi) - A |D psi|^2 (+ the effects' terms, added in :meth:`tail`).
         """
+        if self._fast is not None:
+            return self._fast.head(u)
         n, A, C = self.grid.n, self.A, self.C
         omega_hat = u[self._om]
         b4 = self._b4
@@ -260,11 +268,13 @@ class Rod:
         """(X (N, 3), uniform-gauge frames (N, 3, 3)) reconstructed from the state (order 4)."""
         frame0 = u[self._fr].real.reshape(3, 3)       # orthonormal to truncation error
         return frames_and_points(self.length, head[8], head[9] - self._turn_twist, frame0,
-                                 u[self._x0].real)
+                                 u[self._x0].real, compiled=True)
 
     def force_terms(self, force: np.ndarray | None, frames: np.ndarray, head: tuple) -> tuple:
         """The force density g (N, 3) (None: zero) in frame components, filtered, with the
         derivatives the equations need: (g_perp, g_T, D g_perp, d_s g_T)."""
+        if self._fast is not None:          # compiled: one (4, N) array, None for no force
+            return None if force is None else self._fast.force_terms(force, frames, head)
         if force is None:
             zero = np.zeros(self.grid.n)
             return (zero, zero, zero, zero)
@@ -283,6 +293,8 @@ class Rod:
              ) -> _Rates:
         """The rest of the evaluation: tension, velocities and rates, with the force terms
         (:meth:`force_terms`; None: no effects) and the effects' contributions ``parts``."""
+        if self._fast is not None:
+            return _Rates(*self._fast.tail(u, t, store, head, terms, parts))
         A, C, e1 = self.A, self.C, self.eta1
         (omega_hat, omega, omega_s, omega_ss, zeta, slaving, psi_g, cphase, psi, wbar, ik, dpsi,
          d1, cpsi, kappa2, e, es, b, rhs) = head

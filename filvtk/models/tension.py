@@ -3,11 +3,10 @@ solved by preconditioned conjugate gradients with a warm start extrapolated in t
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
-from ..spectral import Grid, irfft, rfft
+from ..jit import Kernel
+from ..spectral import Grid, irfft, planned, rfft
 from .base import TWO_PI
 
 __all__ = ["TensionSolver"]
@@ -48,6 +47,10 @@ class TensionSolver:
         self.times = np.full(self.DEPTH, np.nan)            # and their times
         self.iterations = 0
         self._buf = np.zeros((2, grid.kr.size), dtype=complex)
+        self._fast = None
+        if _UPDATE.get() is not None:       # compiled CG: the plans' own buffers
+            self._fast = (_UPDATE.get(), _DIRECTION.get(), planned("irfft", (2, grid.kr.size), n),
+                          planned("rfft", (n,)))
 
     def guess(self, t: float | None) -> np.ndarray:
         """Initial guess at time t: Lagrange extrapolation of the last solutions in time (when
@@ -56,8 +59,13 @@ class TensionSolver:
         if t is None or not 0.0 < t - ts[0] <= 1.5 * (ts[0] - ts[1]) \
                 or not all(a > b for a, b in zip(ts[:-1], ts[1:], strict=True)):
             return self.history[0].copy()
-        weights = [math.prod((t - tj) / (ti - tj) for j, tj in enumerate(ts) if j != i)
-                   for i, ti in enumerate(ts)]
+        weights = []
+        for i, ti in enumerate(ts):             # the Lagrange products, left to right
+            w = 1.0
+            for j, tj in enumerate(ts):
+                if j != i:
+                    w *= (t - tj) / (ti - tj)
+            weights.append(w)
         return np.asarray(weights) @ self.history
 
     def solve(self, v: np.ndarray, rhs: np.ndarray, t: float | None = None,
@@ -75,7 +83,9 @@ class TensionSolver:
         r = b - irfft(ks2 * xh, n) - v * x
         tol2 = self.tol2 * max(float(b @ b), 1e-300)
         it = 0
-        if r @ r > tol2:
+        if self._fast is not None:
+            it = self._iterate(v, r, xh, minv, tol2)
+        elif r @ r > tol2:
             buf = self._buf
             rh = rfft(r)
             rz = float(_squares(rh) @ wm)
@@ -111,9 +121,67 @@ class TensionSolver:
                 self.times[0] = np.nan if t is None else t
         return x, x_s
 
+    def _iterate(self, v, r, xh, minv, tol2) -> int:
+        """The CG iterations of :meth:`solve` with their pointwise work compiled (the same
+        iteration, to rounding): r and xh updated in place; returns the iterations."""
+        update, direction, (inverse, pair), (forward, res) = self._fast
+        res[:] = r
+        rr = float(res @ res)
+        it = 0
+        if rr > tol2:
+            wm = self.weights * minv
+            rh = forward()
+            rz = direction(rh, wm, minv, self.ks2, pair, 0.0, 0.0)      # p = M r
+            while True:
+                it += 1
+                rr = update(inverse(), v, res, pair[0], xh, rz)
+                if rr <= tol2 or it >= self.max_iter:
+                    break
+                rz = direction(forward(), wm, minv, self.ks2, pair, rz, 1.0)
+        r[:] = res
+        return it
+
     def state_dict(self) -> dict[str, np.ndarray]:
         return {"tension": self.history.copy(), "tension_times": self.times.copy()}
 
     def load_state(self, state: dict) -> None:
         self.history = np.array(state["tension"], dtype=float).reshape(self.DEPTH, self.n)
         self.times = np.array(state["tension_times"], dtype=float)
+
+
+def _update(pp, v, r, ph, xh, rz):
+    """One CG step after the inverse transform pp = (p, -p_ss): Ap = V p - p_ss, alpha =
+    rz / (p . Ap), xh += alpha p^, r -= alpha Ap; returns r . r (compiled)."""
+    n = r.shape[0]
+    pap = 0.0
+    for k in range(n):
+        a = v[k] * pp[0, k] + pp[1, k]
+        pp[1, k] = a
+        pap += pp[0, k] * a
+    alpha = rz / pap
+    rr = 0.0
+    for k in range(n):
+        r[k] -= alpha * pp[1, k]
+        rr += r[k] * r[k]
+    for k in range(ph.shape[0]):
+        xh[k] += alpha * ph[k]
+    return rr
+
+
+def _direction(rh, wm, minv, ks2, pair, rz, keep):
+    """The new direction from the residual's spectrum rh: rz_new = sum w M |rh|^2, p^ = M rh
+    + keep (rz_new / rz) p^ into pair[0] and ks2 p^ into pair[1] (compiled); returns rz_new."""
+    rzn = 0.0
+    for k in range(rh.shape[0]):
+        rzn += wm[k] * (rh[k].real * rh[k].real + rh[k].imag * rh[k].imag)
+    beta = keep * rzn / rz if keep != 0.0 else 0.0
+    for k in range(rh.shape[0]):
+        p = rh[k] * minv[k]
+        if keep != 0.0:
+            p += pair[0, k] * beta
+        pair[0, k] = p
+        pair[1, k] = ks2[k] * p
+    return rzn
+
+
+_UPDATE, _DIRECTION = Kernel(_update), Kernel(_direction)
