@@ -7,10 +7,11 @@ Measured in one process, interleaved, so that the machine's drift hits every fig
 - ``curvature_flow``: microseconds per step of examples/thesis_curve.toml (N = 256, SBDF4),
   the stepper with its stability checks (``Simulation.advance``), a quarter into the run;
 - ``vortex_pair``: the same for examples/vortex_pair.toml (N = 1024, CNLF, KMD);
+- ``clover``: the same for examples/clover.toml (N = 256, SBDF3, in self-contact at t = 3);
 - ``biot_savart``: one evaluation of the full Biot-Savart velocity of a closed ring,
   N = 4096 (``BiotSavart.induced_velocity``);
-- ``vortex_pair_run`` (not with ``--quick``): ``filvtk.run`` of the whole example with its
-  output into a temporary folder, set-up included.
+- ``vortex_pair_run``, ``clover_run`` (not with ``--quick``): ``filvtk.run`` of the whole
+  example with its output into a temporary folder, set-up included.
 
 Every figure is the median over ``--rounds`` rounds (each round times every case once, in
 turn) with its min and max; ``cpu_ratio_to_yardstick`` is the median of the per-round
@@ -18,7 +19,8 @@ ratios to the yardstick measured in the same round, in process CPU time (a loade
 stretches wall time much more than CPU time).  The first round, which pays numba's compiling or
 loading of its cache when numba is used, is reported on its own (``first``) and not in the
 medians.  Targets: curvature flow >= 50 000 steps/s, vortex pair >= 3000 steps/s and its run
-<= 0.6 s, Biot-Savart >= 5x faster than before issue 18.
+<= 0.6 s, Biot-Savart >= 5x faster than before issue 18, the clover <= 100 us a step in contact
+and its run <= 1.5 s.
 
     python benchmarks/targets.py [--rounds 7] [--quick]
 
@@ -98,15 +100,15 @@ class RingVelocity:
         return time.perf_counter() - t0, time.process_time() - c0
 
 
-def pair_run() -> tuple[float, float]:
-    """Wall and CPU seconds (this process) of filvtk.run of examples/vortex_pair.toml with its
+def full_run(example: str) -> tuple[float, float]:
+    """Wall and CPU seconds (this process) of filvtk.run of examples/EXAMPLE.toml with its
     output (the background writer's process not counted in CPU)."""
     from filvtk import load_scene
     from filvtk.simulation import run
 
     with tempfile.TemporaryDirectory() as tmp:
         t0, c0 = time.perf_counter(), time.process_time()
-        run(load_scene(EXAMPLES / "vortex_pair.toml"), Path(tmp) / "run", progress=False)
+        run(load_scene(EXAMPLES / f"{example}.toml"), Path(tmp) / "run", progress=False)
         return time.perf_counter() - t0, time.process_time() - c0
 
 
@@ -131,6 +133,7 @@ def main(argv: list[str] | None = None) -> int:
     t_import = time.perf_counter()
     cases = {"curvature_flow": lambda: Stepping("thesis_curve", 200 if args.quick else 800),
              "vortex_pair": lambda: Stepping("vortex_pair", 40 if args.quick else 120),
+             "clover": lambda: Stepping("clover", 100 if args.quick else 400),
              "biot_savart": RingVelocity}
     built, first = {}, {}
     for name, make in cases.items():
@@ -139,8 +142,9 @@ def main(argv: list[str] | None = None) -> int:
         first[name] = {"build_seconds": time.perf_counter() - t0, "first_call": built[name]()}
     setup = time.perf_counter() - t_import
     if not args.quick:
-        built["vortex_pair_run"] = pair_run
-        first["vortex_pair_run"] = pair_run()
+        for example in ("vortex_pair", "clover"):
+            built[f"{example}_run"] = lambda example=example: full_run(example)
+            first[f"{example}_run"] = built[f"{example}_run"]()
     times = {name: [] for name in built}
     cpus = {name: [] for name in built}
     ratios = {name: [] for name in built}
@@ -161,7 +165,7 @@ def main(argv: list[str] | None = None) -> int:
     for name in built:
         entry = {"seconds": summary(times[name]), "cpu_seconds": summary(cpus[name]),
                  "cpu_ratio_to_yardstick": summary(ratios[name])}
-        if name in ("curvature_flow", "vortex_pair"):
+        if name in ("curvature_flow", "vortex_pair", "clover"):
             entry["steps_per_second"] = summary([1.0 / t for t in times[name]])
             entry["steps_per_cpu_second"] = summary([1.0 / t for t in cpus[name]])
         result[name] = entry

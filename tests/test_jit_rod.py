@@ -1,0 +1,125 @@
+"""The rod's compiled kernels (filvtk.models._rod_kernels, the tension CG, the contact pairs,
+the frames' prefix product) against the numpy code they replace, and the rod's numpy fallback
+without numba."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from filvtk import jit
+
+ROOT = Path(__file__).resolve().parents[1]
+needs_numba = pytest.mark.skipif(not jit.enabled(), reason="numba not installed or switched off")
+
+
+@pytest.fixture(scope="module")
+def clover():
+    """The clover at N = 128 in self-contact (t = 3)."""
+    from filvtk import load_scene
+    from filvtk.simulation import Simulation
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        sim = Simulation(load_scene(ROOT / "examples" / "clover.toml",
+                                    overrides={"grid.points": 128, "time.end": 3.0}),
+                         progress=False)
+    sim.advance(sim.total_steps)
+    return sim
+
+
+def _numpy(monkeypatch, rod):
+    monkeypatch.setattr(rod, "_fast", None)
+    monkeypatch.setattr(rod.tension, "_fast", None)
+    monkeypatch.setattr(jit, "_ENABLED", False)
+
+
+@needs_numba
+def test_compiled_rod_rates_match_numpy_in_contact(clover, monkeypatch):
+    """Rate, symbol and contact force of the compiled rod equal the numpy code's to rounding
+    (the rate's stiff modes carry k^3 times the rounding: 1e-10 relative)."""
+    model = clover.model
+    rod, u, t = model.rods[0], clover.stepper.u, clover.time
+    tension = rod.tension.state_dict()
+    f, sigma = model.explicit(t, u).copy(), model.symbol(t, u).copy()
+    contact = model.last_contributions[0]
+    assert contact.pairs > 0                       # the force path is exercised
+    rod.tension.load_state(tension)
+    _numpy(monkeypatch, rod)
+    rod._sigma_wbar = None
+    f0, sigma0 = model.explicit(t, u), model.symbol(t, u)
+    contact0 = model.last_contributions[0]
+    assert np.abs(f - f0).max() < 1e-10 * np.abs(f0).max()
+    assert np.abs(sigma - sigma0).max() <= 1e-14 * np.abs(sigma0).max()
+    assert contact.pairs == contact0.pairs
+    assert np.abs(contact.force - contact0.force).max() < 1e-12 * np.abs(contact0.force).max()
+    assert contact.energy == pytest.approx(contact0.energy, rel=1e-12)
+
+
+@needs_numba
+def test_compiled_tension_solves_the_tension_problem(monkeypatch):
+    """(d_ss - V) Lambda = rhs is solved to the CG tolerance, as by the numpy iteration."""
+    from filvtk.models.tension import TensionSolver
+    from filvtk.spectral import Grid
+
+    n, length = 128, 2 * np.pi
+    a = Grid(n).alpha
+    v = 1.0 + 0.5 * np.cos(3 * a) ** 2
+    rhs = np.sin(2 * a) + 0.3 * np.cos(5 * a)
+    solver = TensionSolver(Grid(n), length)
+    lam, lam_s = solver.solve(v, rhs.copy())
+    assert solver.iterations > 1
+    ks = np.fft.fftfreq(n, 1.0 / n)
+    lam_ss = np.fft.ifft(-(ks**2) * np.fft.fft(lam)).real
+    assert np.abs(lam_ss - v * lam - rhs).max() < 1e-6 * np.abs(rhs).max()
+    reference = TensionSolver(Grid(n), length)
+    monkeypatch.setattr(reference, "_fast", None)
+    lam0, lam_s0 = reference.solve(v, rhs.copy())
+    assert reference.iterations == solver.iterations
+    assert np.abs(lam - lam0).max() < 1e-12 * np.abs(lam0).max()
+    assert np.abs(lam_s - lam_s0).max() < 1e-12 * np.abs(lam_s0).max()
+
+
+@needs_numba
+def test_compiled_frames_and_points_match_numpy():
+    from filvtk import curve
+
+    n = 256
+    rng = np.random.default_rng(4)
+    k = np.fft.fftfreq(n, 1.0 / n)
+    psi = np.fft.ifft(np.fft.fft(rng.normal(size=n) + 1j * rng.normal(size=n))
+                      * np.exp(-np.abs(k) / 6)) * 5
+    args = (6.5, psi, 0.7, np.eye(3)[[2, 0, 1]], np.array([0.1, -0.2, 0.3]))
+    X, frames = curve.frames_and_points(*args, compiled=True)
+    X0, frames0 = curve.frames_and_points(*args)
+    assert np.abs(X - X0).max() < 1e-12 and np.abs(frames - frames0).max() < 1e-12
+
+
+def _clover_run(env: dict) -> dict:
+    code = ("import json, sys, numpy as np, filvtk\n"
+            "from filvtk.simulation import Simulation\n"
+            "s = Simulation(filvtk.load_scene(sys.argv[1], overrides={'time.end': 0.1, "
+            "'grid.points': 128}), progress=False)\n"
+            "s.advance(s.total_steps)\n"
+            "print(json.dumps({'u': [[z.real, z.imag] for z in s.stepper.u], "
+            "'numba': 'numba' in sys.modules, 'jit': filvtk.jit.backend()}))\n")
+    out = subprocess.run([sys.executable, "-c", code, str(ROOT / "examples" / "clover.toml")],
+                         env=env, capture_output=True, text=True, check=True)
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def test_rod_numpy_fallback_runs_without_numba_and_agrees():
+    """FILVTK_JIT=numpy runs the rod without importing numba, to the compiled run's state."""
+    plain = _clover_run(dict(os.environ, FILVTK_JIT="numpy"))
+    assert plain["jit"] == "numpy" and not plain["numba"]
+    if jit.enabled():
+        compiled = _clover_run(dict(os.environ, FILVTK_JIT="numba"))
+        a, b = np.array(plain["u"]), np.array(compiled["u"])
+        assert np.abs(a - b).max() < 1e-10 * np.abs(a).max()
