@@ -159,6 +159,8 @@ class Model:
         the centreline) or ``"velocity"``; an effect must contribute that kind
     bytes_per_point : rough memory of one grid point (state, history, work arrays), for the
         memory check before anything is allocated
+    invariants : what must hold in every output frame, with thresholds (a tuple of
+        :class:`filvtk.guards.Invariant`; a frame that breaks one stops the run, exit 3)
 
     An instance is a :class:`filvtk.timesteppers.Problem` with ``initial_state()``,
     ``fields(t, u)`` -> (filaments, closed, diagnostics), ``check(t, u, dt)`` and optionally
@@ -176,6 +178,7 @@ class Model:
     formulations: ClassVar[dict[str, Any]] = {}
     contributions: ClassVar[str] = "force"
     bytes_per_point: ClassVar[int] = 4096
+    invariants: ClassVar[tuple] = ()
 
     @classmethod
     def default_scheme(cls, formulation: str) -> str:
@@ -193,12 +196,12 @@ class Model:
     @classmethod
     def memory_estimate(cls, scene) -> int:
         """Bytes the model will need: ``bytes_per_point`` per grid point of every filament,
-        plus the resampling of the initial curves (a dense (N/2, M) matrix, M up to 8N for
-        polylines, 1024 samples for analytic shapes)."""
+        plus the resampling of one initial curve at a time (M up to max(8N, 1024) samples:
+        :func:`filvtk.curve.resample_memory`, bounded blocks)."""
+        from .curve import resample_memory
+
         n, nf = scene.points, len(scene.filaments)
-        dense = max(1024, 8 * n) if any(f.shape in ("points", "file") for f in
-                                         scene.filaments) else 1024
-        return cls.bytes_per_point * n * nf + 48 * (dense // 2 + 1) * n
+        return cls.bytes_per_point * n * nf + resample_memory(n, max(1024, 8 * n))
 
     @classmethod
     def check_scene(cls, scene, ctx) -> None:

@@ -5,13 +5,15 @@ max(8N, 1024) points that resolve the curve and its speed to round-off (analytic
 at 1024: the resampler's cost grows like N*M), and resampled spectrally by
 :func:`filvtk.curve.resample_equal_arclength`.  Polylines (``points``
 and ``file`` shapes) first go through a smooth periodic cubic spline on the chord-length
-parameter, since a polygon's corners would ring in a Fourier series.  Curve files are read
-with VTK (``.vtp``, ``.vtk``) or meshio (anything else with line cells); neither is imported
-until a file is read.
+parameter, since a polygon's corners would ring in a Fourier series.  Curve files are read by
+:mod:`filvtk.curvefiles` (:data:`~filvtk.curvefiles.CURVE_FORMATS`).  A file that holds no
+curve (empty, no line cells, fewer than 4 distinct points, coordinates that are not finite or
+beyond :data:`MAX_COORDINATE`) is a one-line SceneError.
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -19,14 +21,16 @@ from pathlib import Path
 import numpy as np
 
 from .curve import periodic_part, resample_equal_arclength, tangent_vectors
+from .curvefiles import CURVE_FORMATS, read_point_list, read_polylines
 from .errors import SceneError
 from .schema import CHECKS, Ctx, Key, Params, positive, register_check
 
-__all__ = ["InitialCurve", "FilamentSpec", "SHAPES", "PERIODIC_SHAPES", "initial_curve",
-           "shape_function", "closed_polyline", "read_polylines", "check_filament_shape",
-           "common_period"]
+__all__ = ["InitialCurve", "FilamentSpec", "SHAPES", "PERIODIC_SHAPES", "CURVE_FORMATS",
+           "initial_curve", "shape_function", "closed_polyline", "read_polylines",
+           "read_point_list", "check_filament_shape", "common_period"]
 
-VTK_LINE, VTK_POLY_LINE = 3, 4
+#: largest coordinate a curve may have (lengths must stay finite in float64)
+MAX_COORDINATE = 1e100
 
 
 @dataclass(frozen=True)
@@ -79,7 +83,9 @@ SHAPES: dict = {
                        "coeffs") for c, d in (("x", [0.0, 1.0, 0.0]), ("y", [0.0, 0.0, 1.0]),
                                               ("z", [0.0]))},
     "points": {"points": Key(None, "required: [[x, y, z], ...], >= 4 points", "points")},
-    "file": {"path": Key(None, "required: curve file, relative to the scene's folder", "str"),
+    "file": {"path": Key(None, "required: curve file (.vtp, .vtk, .csv/.xyz/.txt point list, "
+                         "meshio formats with line cells), relative to the scene's folder",
+                         "str"),
              "polyline": Key(0, "which polyline of the file (0-based)", "int", low=0)},
 }
 #: z-periodic shapes (periodic = true): X = center + (r cos(ta), r sin(ta), pitch t a/2pi)
@@ -115,8 +121,10 @@ def check_filament_shape(d: dict, where: str, ctx: Ctx, base: Path | None) -> No
     if shape == "file":
         path = Path(d["path"]).expanduser()
         path = base / path if base is not None and not path.is_absolute() else path
-        if not path.is_file():
+        if not path.exists():
             ctx.fail(f"{where}.path", d["path"], f"no such curve file: {path}")
+        if not path.is_file():
+            ctx.fail(f"{where}.path", d["path"], f"not a regular file: {path}")
         d["path"] = str(path.resolve())
 
 
@@ -192,17 +200,26 @@ _ANALYTIC = {"circle": _circle, "ellipse": _ellipse, "helix": _helix, "trefoil":
 def closed_polyline(points: np.ndarray) -> np.ndarray:
     """The vertices of a closed polyline, without a repeated closing point.
 
-    Raises ValueError (saying what is wrong) on non-finite coordinates, consecutive repeated
-    points, or fewer than 4 distinct points.
+    Raises ValueError (saying what is wrong) on non-finite coordinates or coordinates beyond
+    :data:`MAX_COORDINATE`, fewer than 4 distinct points (all points equal, say), or
+    consecutive repeated points.
     """
     P = np.asarray(points, dtype=float)
-    if P.ndim != 2 or P.shape[1] != 3 or not np.all(np.isfinite(P)):
+    if P.ndim != 2 or P.shape[1] != 3 or not len(P) or not np.all(np.isfinite(P)):
         raise ValueError("must be a list of finite [x, y, z] points")
+    big = float(np.abs(P).max())
+    if big > MAX_COORDINATE:
+        raise ValueError(f"coordinates must be at most {MAX_COORDINATE:g} in magnitude, got "
+                         f"{big:g}")
+    extent = float(np.ptp(P, axis=0).max(initial=0.0))
+    if len(P) > 1 and (extent <= 1e-12 * big or extent < 1.0 / MAX_COORDINATE):
+        raise ValueError("all its points are (nearly) equal: a closed curve needs at least 4 "
+                         "distinct points")
+    tol = 1e-12 * max(extent, 1e-300)
+    if len(P) > 1 and np.linalg.norm(P[-1] - P[0]) <= tol:
+        P = P[:-1]
     if len(P) < 4:
         raise ValueError(f"a closed curve needs at least 4 distinct points, got {len(P)}")
-    tol = 1e-12 * max(float(np.ptp(P, axis=0).max(initial=0.0)), 1e-300)
-    if np.linalg.norm(P[-1] - P[0]) <= tol:
-        P = P[:-1]
     gaps = np.linalg.norm(P - np.roll(P, 1, axis=0), axis=1)
     if np.any(gaps <= tol):
         j = int(np.argmax(gaps <= tol))
@@ -222,102 +239,6 @@ def _spline(P: np.ndarray) -> Callable[[np.ndarray], np.ndarray]:
     loop = np.vstack([P, P[:1]])
     t = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(loop, axis=0), axis=1))])
     return CubicSpline(t * (2 * np.pi / t[-1]), loop, axis=0, bc_type="periodic")
-
-
-def _chains(cells: list[np.ndarray]) -> list[np.ndarray]:
-    """Join line cells that continue each other (end id = next start id) into polylines."""
-    chains: list[list[int]] = []
-    for cell in cells:
-        ids = [int(i) for i in cell]
-        last = chains[-1] if chains else None
-        if last is not None and last[-1] == ids[0] and last[0] != last[-1]:
-            last.extend(ids[1:])
-        elif len(ids) > 1:
-            chains.append(ids)
-    return [np.asarray(c) for c in chains]
-
-
-def _split(offsets: np.ndarray, conn: np.ndarray, keep: np.ndarray | None = None) -> list:
-    cells = np.split(conn, offsets[1:-1])
-    return cells if keep is None else [c for c, k in zip(cells, keep, strict=True) if k]
-
-
-def _looks_like_vtk(path: Path) -> bool:
-    with open(path, "rb") as handle:
-        head = handle.read(256)
-    if path.suffix.lower() == ".vtk":
-        return head.startswith(b"# vtk DataFile")
-    return head.lstrip().startswith(b"<?xml") or b"<VTKFile" in head
-
-
-def _read_vtk(path: Path) -> tuple[np.ndarray, list[np.ndarray]]:
-    from vtkmodules.util.numpy_support import vtk_to_numpy
-    from vtkmodules.vtkCommonCore import vtkObject
-    from vtkmodules.vtkCommonDataModel import vtkPolyData, vtkUnstructuredGrid
-    from vtkmodules.vtkIOLegacy import vtkGenericDataObjectReader
-    from vtkmodules.vtkIOXML import vtkXMLPolyDataReader
-
-    if not _looks_like_vtk(path):
-        raise ValueError(f"not a VTK {'legacy' if path.suffix.lower() == '.vtk' else 'XML'} file")
-    reader = vtkXMLPolyDataReader() if path.suffix.lower() == ".vtp" else \
-        vtkGenericDataObjectReader()
-    reader.SetFileName(str(path))
-    shown = vtkObject.GetGlobalWarningDisplay()
-    vtkObject.GlobalWarningDisplayOff()       # a damaged file: our message, not VTK's log
-    try:
-        reader.Update()
-    finally:
-        vtkObject.SetGlobalWarningDisplay(shown)
-    data = reader.GetOutputDataObject(0)
-    if data is None or not hasattr(data, "GetNumberOfPoints") or not data.GetNumberOfPoints():
-        raise ValueError("VTK read no points from it (damaged file?)")
-    points = vtk_to_numpy(data.GetPoints().GetData()).astype(float)
-    if isinstance(data, vtkPolyData):
-        lines = data.GetLines()
-        cells = _split(vtk_to_numpy(lines.GetOffsetsArray()),
-                       vtk_to_numpy(lines.GetConnectivityArray()))
-    elif isinstance(data, vtkUnstructuredGrid):
-        try:
-            types = vtk_to_numpy(data.GetCellTypes())
-        except TypeError:                                     # VTK < 9.6
-            types = vtk_to_numpy(data.GetCellTypesArray())
-        cells = _split(vtk_to_numpy(data.GetCells().GetOffsetsArray()),
-                       vtk_to_numpy(data.GetCells().GetConnectivityArray()),
-                       np.isin(types, (VTK_LINE, VTK_POLY_LINE)))
-    else:
-        raise ValueError(f"a {data.GetClassName()} holds no polylines")
-    return points, cells
-
-
-def _read_meshio(path: Path) -> tuple[np.ndarray, list[np.ndarray]]:
-    import meshio
-
-    try:
-        mesh = meshio.read(path)
-    except Exception as err:  # meshio raises many kinds: report them all as unreadable
-        raise ValueError(f"not readable by meshio ({err})") from None
-    points = np.zeros((len(mesh.points), 3))
-    points[:, :mesh.points.shape[1]] = mesh.points
-    cells = [row for block in mesh.cells if block.type == "line" for row in block.data]
-    if len(points) == 0:
-        raise ValueError("the file has no points")
-    return points, cells
-
-
-def read_polylines(path: str | Path) -> list[np.ndarray]:
-    """The polylines of a curve file as (k, 3) vertex arrays (ValueError if there are none)."""
-    path = Path(path)
-    if not path.is_file():
-        raise ValueError("no such file")
-    with open(path, "rb") as handle:          # OSError (permissions, ...) before any reader
-        if not handle.read(1):
-            raise ValueError("the file is empty")
-    reader = _read_vtk if path.suffix.lower() in (".vtp", ".vtk") else _read_meshio
-    points, cells = reader(path)
-    chains = _chains(cells)
-    if not chains:
-        raise ValueError("the file has no polyline (line) cells")
-    return [points[c] for c in chains]
 
 
 def _file_curve(spec: FilamentSpec, scene_path: str | None) -> np.ndarray:
@@ -390,7 +311,13 @@ def initial_curve(spec: FilamentSpec, n: int, scene_path: str | None = None) -> 
         shift[2] = spec.params["pitch"] * spec.params["turns"]
     curve, m, m_max = shape_function(spec, scene_path), 1024, max(8 * n, 1024)
     while True:
-        X = curve(2 * np.pi * np.arange(m) / m)
+        with np.errstate(all="ignore"):
+            X = curve(2 * np.pi * np.arange(m) / m)
+        big = float(np.max(np.abs(X))) if np.all(np.isfinite(X)) else math.inf
+        if not big <= MAX_COORDINATE or not np.all(np.abs(shift) <= MAX_COORDINATE):
+            raise SceneError(f"the curve's coordinates reach {big:.3g}, more than "
+                             f"{MAX_COORDINATE:g}: make it smaller", scene_path,
+                             f"filament[{spec.index}].shape", spec.shape)
         if m >= m_max or _resolved(X, shift if spec.periodic else None):
             break
         m *= 2

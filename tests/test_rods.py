@@ -155,3 +155,57 @@ def test_linked_rings_energy_never_rises(linked):
     energy = np.array([f.diagnostics["energy"] for f in out])
     assert np.all(np.diff(energy) <= 1e-9 * energy[0])
     assert energy[-1] < 0.8 * energy[0]
+
+
+# --- the guards (filvtk/guards.py) of several rods ------------------------------------------------
+def test_several_rods_declare_per_rod_link_and_pairwise_linking_guards():
+    """Each rod's Lk is guarded column by column (``link_0``, ``link_1``), the bending bound is
+    the sum of the rods' 2 pi^2 A / L, and every pair's Gauss linking number is guarded:
+    conserved with contact, an integer (conserved modulo 1) without."""
+    from filvtk.errors import UnstableRun
+    from filvtk.frame import Frame
+
+    hopf = [{"shape": "circle", "radius": 1.0, "twist": {"total": 2.0}},
+            {"shape": "fourier", "x": [0.6, 1.0, 0.0], "y": [0.0], "z": [0.0, 0.0, 1.0]},
+            {**ELLIPSE, "center": [5.0, 0.0, 0.0]}]
+    touching = Simulation(rods_scene(hopf, {"contact": {"radius": 0.1}}), progress=False)
+    checks = touching.guard.checks
+    assert list(checks) == ["closure_error", "link", "energy", "elastic_energy",
+                            "linking_0_1", "linking_0_2", "linking_1_2"]
+    bound = sum(2 * np.pi**2 / rod.length for rod in touching.model.rods)   # A = 1
+    assert checks["elastic_energy"].limit == pytest.approx(bound)
+    assert checks["linking_0_1"].invariant.modulo is None
+    free = Simulation(rods_scene(hopf), progress=False)
+    assert free.guard.checks["linking_0_1"].invariant.modulo == 1.0
+    assert free.guard.checks["link"].invariant.modulo == 2.0
+
+    def frame(t, linking, link=(2.0, 0.0, 1.0)):
+        return Frame(t, 0, [], (True,) * 3, {"link": list(link), "linking_0_1": linking,
+                                             "linking_0_2": 0.0, "linking_1_2": 0.0})
+
+    guard = free.guard.copy()
+    guard.check(frame(0.0, -1.0))
+    guard.check(frame(0.1, 0.0))                       # one strand passed: still an integer
+    with pytest.raises(UnstableRun, match="linking_0_1"):
+        guard.check(frame(0.2, -0.5))
+    guard = touching.guard.copy()
+    guard.check(frame(0.0, -1.0))
+    with pytest.raises(UnstableRun, match="linking_0_1"):
+        guard.check(frame(0.1, 0.0))                   # with contact: no passage
+    guard = touching.guard.copy()
+    guard.check(frame(0.0, -1.0))
+    with pytest.raises(UnstableRun, match="link_1"):
+        guard.check(frame(0.1, -1.0, link=(2.0, 0.5, 1.0)))   # rod 1's own Lk drifted
+
+
+def test_a_run_of_linked_rods_resolves_and_passes_its_guards(tmp_path):
+    """The guards are checked in the writer process on the resolved (Deferred) linking
+    numbers: the Hopf link in contact runs to its end, status ok."""
+    hopf = [{"shape": "circle", "radius": 1.0, "twist": {"total": 2.0}},
+            {"shape": "fourier", "x": [0.6, 1.0, 0.0], "y": [0.0], "z": [0.0, 0.0, 1.0],
+             "twist": {"total": 1.0}}]
+    scene = rods_scene(hopf, {"contact": {"radius": 0.1}}, end=0.05, every=0.01)
+    run(scene, tmp_path / "out")
+    table = read_diagnostics_csv(tmp_path / "out" / "diagnostics.csv")
+    assert len(table["time"]) == 6
+    np.testing.assert_allclose(table["linking_0_1"], -1.0, atol=1e-9)
