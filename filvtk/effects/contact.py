@@ -366,11 +366,15 @@ _RAMP_PAIRS = Kernel(_ramp_pairs)
 
 
 def _moved_loop(X, built):
-    """Largest squared displacement of a row of X from built (compiled)."""
+    """Largest squared displacement of a row of X from built (compiled; nan as numpy's max
+    gives it when a point is not finite)."""
     top = 0.0
     for k in range(X.shape[0]):
         x, y, z = X[k, 0] - built[k, 0], X[k, 1] - built[k, 1], X[k, 2] - built[k, 2]
-        top = max(top, x * x + y * y + z * z)
+        q = x * x + y * y + z * z
+        if q != q:
+            return q
+        top = max(top, q)
     return top
 
 
