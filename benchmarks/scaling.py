@@ -141,6 +141,8 @@ def plot(results: dict, path: Path) -> None:
     bx.legend(fontsize=8)
     for a in (ax, bx):
         a.grid(True, which="both", alpha=0.3)
+        a.set_xticks(SIZES, [str(n) for n in SIZES])
+        a.xaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())
     fig.tight_layout()
     fig.savefig(path, dpi=110)
 
