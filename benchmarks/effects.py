@@ -65,7 +65,7 @@ def speed(example: str, overrides: dict, steps: int, repeats: int = 3) -> dict:
     from filvtk import load_scene
     from filvtk.simulation import Simulation
 
-    scene = load_scene(EXAMPLES / example, overrides={"time.end": 1e6, **overrides})
+    scene = load_scene(EXAMPLES / example, overrides={"time.end": 1e5, **overrides})
     sim = Simulation(scene, progress=False)
     for _ in range(50):
         sim.stepper.step()
@@ -85,7 +85,7 @@ def _in_process(tree: Path, example: str, overrides: dict, steps: int) -> dict:
     """:func:`speed` in a fresh interpreter that imports filvtk from ``tree``."""
     env = {**os.environ, "PYTHONPATH": str(tree)}
     args = [sys.executable, str(Path(__file__).resolve()), "speed", example,
-            "--steps", str(steps), *(f"{k}={json.dumps(v)}" for k, v in overrides.items())]
+            *(f"{k}={json.dumps(v)}" for k, v in overrides.items()), "--steps", str(steps)]
     out = subprocess.run(args, capture_output=True, text=True, env=env, check=True)
     return json.loads(out.stdout)
 
