@@ -49,7 +49,8 @@ def scanned_files() -> list[Path]:
         path = ROOT / name
         candidates = [path] if path.is_file() else sorted(path.rglob("*"))
         files += [p for p in candidates if p.is_file() and p.suffix in TEXT_SUFFIXES
-                  and "__pycache__" not in p.parts and p.resolve() != THIS]
+                  and "__pycache__" not in p.parts and ".venv" not in p.parts
+                  and p.resolve() != THIS]
     return files
 
 
