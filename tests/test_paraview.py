@@ -355,7 +355,9 @@ def bad_scenes(tmp_path) -> dict[str, Path]:
         "syntax": 'model = "curvature_flow"\n[grid\npoints = 64\n',
         "unknown_key": 'model = "kirchhoff"\n[physics]\nbendng = 2.0\n'
                        '[[filament]]\nshape = "circle"\n',
-        "unstable": 'model = "curvature_flow"\n[grid]\npoints = 64\n[time]\ndt = 0.01\n'
+        # explicit RK4 a little above its stable step: good frames, then unstable at t = 0.125
+        # (at dt = 0.01 the first steps already fail: a bad scene, not an unstable run)
+        "unstable": 'model = "curvature_flow"\n[grid]\npoints = 64\n[time]\ndt = 0.003125\n'
                     'end = 1.0\nformulation = "cartesian"\nscheme = "rk4"\n'
                     '[[filament]]\nshape = "circle"\n[output]\nevery = 0.05\n',
     }
@@ -483,6 +485,26 @@ def _plugin_package():
         return importlib.import_module("filvtk_paraview.properties")
     finally:
         sys.path.remove(str(PLUGIN_DIR))
+
+
+def test_the_tolerance_property_and_time_step_zero_ask_for_adaptive_steps():
+    """Tolerance shows the scene's (or the default for a fixed dt); changing it, or TimeStep 0,
+    is time.dt = "auto"; an adaptive scene shows TimeStep 0."""
+    from filvtk import load_scene
+    from filvtk.scene import DEFAULT_TOLERANCE
+
+    props = _plugin_package()
+    fixed = load_scene(EXAMPLES / "thesis_curve.toml")
+    own = props.scene_values(fixed)
+    assert own["TimeStep"] == [0.0005] and own["Tolerance"] == [DEFAULT_TOLERANCE]
+    assert props.overrides(fixed, own, {**own, "Tolerance": [1e-5]}) == {
+        "time.tolerance": 1e-5, "time.dt": "auto"}
+    assert props.overrides(fixed, own, {**own, "TimeStep": [0.0]}) == {"time.dt": "auto"}
+    auto = load_scene(EXAMPLES / "thesis_curve.toml",
+                      overrides={"time.dt": "auto", "time.tolerance": 1e-7})
+    values = props.scene_values(auto)
+    assert values["TimeStep"] == [0.0] and values["Tolerance"] == [1e-7]
+    assert props.overrides(auto, values, {**values, "TimeStep": [0.001]}) == {"time.dt": 0.001}
 
 
 @pytest.fixture(scope="module")

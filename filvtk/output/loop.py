@@ -40,7 +40,7 @@ def write_frames(sim, writer, ckpt: Path, resume_time: float | None) -> tuple[in
                     if sim.stopped:                  # the stop frame: checkpoint below
                         continue
                     index = round(frame.time / scene.output.every)
-                    if index % frames_per_ckpt == 0 or sim.step >= sim.total_steps \
+                    if index % frames_per_ckpt == 0 or sim.done \
                             or sim.message:
                         output.checkpoint(ckpt, sim.state_dict(), frame.time)
                 except (UnstableRun, OutputError) as err:     # from the writer
