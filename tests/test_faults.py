@@ -168,10 +168,14 @@ def _settled(out: Path) -> None:
     FolderLock(out, timeout=60).release()
 
 
-@pytest.mark.parametrize("frames", [1, 12, 40], ids=["after-frame-0", "after-a-checkpoint",
+@pytest.mark.parametrize("frames", [2, 12, 40], ids=["after-frame-0", "after-a-checkpoint",
                                                       "mid-run"])
 def test_sigkill_at_several_points_loses_nothing_and_resume_is_bitwise(tmp_path, capsys,
                                                                        flow_ref, frames):
+    # A frame's event comes before the run hands that frame to its writer: once ``frames``
+    # events are out, the frames before the last one and their checkpoints are in the pipe
+    # (frame 0 and the t = 0 checkpoint after 2 events, the t = 0.2 one after 12), and the
+    # writer of the killed run writes them.
     out = tmp_path / "out"
     proc, events = _start(out)
     _wait_frames(proc, events, frames)
