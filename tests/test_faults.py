@@ -236,15 +236,20 @@ def test_a_second_run_into_a_live_folder_is_refused_and_the_first_loses_nothing(
     proc, events = _start(out)
     _wait_frames(proc, events, 3)
     _wait_checkpoint(out)
-    code, lines = main(capsys, "run", THESIS, "--out", out, "--quiet", *FLOW)
-    assert code == 2 and len(lines) == 1
-    assert "holds a previous run" in lines[0] and "--resume" in lines[0] \
-        and "--overwrite" in lines[0]
-    monkeypatch.setattr(output, "FolderLock", lambda folder, timeout: FolderLock(folder, 0.3))
-    for flag in ("--resume", "--overwrite"):
-        code, lines = main(capsys, "run", THESIS, "--out", out, "--quiet", flag, *FLOW)
-        assert code == 2 and len(lines) == 1 and "another filvtk run is writing there" \
-            in lines[0], lines
+    os.kill(proc.pid, signal.SIGSTOP)         # live, whatever its speed, while the others try
+    try:
+        code, lines = main(capsys, "run", THESIS, "--out", out, "--quiet", *FLOW)
+        assert code == 2 and len(lines) == 1
+        assert "holds a previous run" in lines[0] and "--resume" in lines[0] \
+            and "--overwrite" in lines[0]
+        monkeypatch.setattr(output, "FolderLock",
+                            lambda folder, timeout: FolderLock(folder, 0.3))
+        for flag in ("--resume", "--overwrite"):
+            code, lines = main(capsys, "run", THESIS, "--out", out, "--quiet", flag, *FLOW)
+            assert code == 2 and len(lines) == 1 and "another filvtk run is writing there" \
+                in lines[0], lines
+    finally:
+        os.kill(proc.pid, signal.SIGCONT)
     assert proc.wait(timeout=120) == 0, proc.stderr.read()
     same_run(flow_ref, out)
 
