@@ -23,7 +23,7 @@ from typing import NoReturn
 
 from .errors import SceneError
 
-__all__ = ["Key", "Ctx", "Shown", "Params", "check_table", "did_you_mean", "freeze",
+__all__ = ["toml_value", "Key", "Ctx", "Shown", "Params", "check_table", "did_you_mean", "freeze",
            "positive", "walk", "to_toml", "register_check", "apply_overrides"]
 
 
@@ -329,7 +329,9 @@ def _toml_key(k: str) -> str:
     return k if re.fullmatch(r"[A-Za-z0-9_-]+", k) else json.dumps(k)
 
 
-def _toml_value(v: object) -> str:
+def toml_value(v: object) -> str:
+    """``v`` (bool, number, string, list, inline table) as TOML text that ``tomllib`` reads back
+    equal (non-finite floats as ``nan``/``inf``)."""
     if isinstance(v, bool):
         return "true" if v else "false"
     if isinstance(v, (int, float)):
@@ -337,9 +339,9 @@ def _toml_value(v: object) -> str:
     if isinstance(v, str):
         return json.dumps(v).replace("\x7f", "\\u007f")
     if isinstance(v, (list, tuple)):
-        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+        return "[" + ", ".join(toml_value(x) for x in v) + "]"
     if isinstance(v, dict):
-        return "{ " + ", ".join(f"{_toml_key(k)} = {_toml_value(x)}" for k, x in v.items()) + " }"
+        return "{ " + ", ".join(f"{_toml_key(k)} = {toml_value(x)}" for k, x in v.items()) + " }"
     raise TypeError(f"cannot write {type(v).__name__} to TOML: {v!r}")
 
 
@@ -354,7 +356,7 @@ def _emit_table(lines: list[str], path: list[str], table: dict, array: bool = Fa
         lines += ["", f"[[{name}]]" if array else f"[{name}]"]
     subs = [k for k, v in table.items() if (isinstance(v, dict) and not array)
             or _is_table_array(v)]
-    lines += [f"{_toml_key(k)} = {_toml_value(v)}" for k, v in table.items() if k not in subs]
+    lines += [f"{_toml_key(k)} = {toml_value(v)}" for k, v in table.items() if k not in subs]
     for k in subs:
         v = table[k]
         for item in v if isinstance(v, list) else [v]:

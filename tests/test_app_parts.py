@@ -54,6 +54,26 @@ def test_the_form_has_the_schema_keys_of_the_scene(example):
     assert "output.formats" not in keys and "output.tube.radius" not in keys
 
 
+def test_an_adaptive_scene_shows_its_tolerance_in_the_form():
+    raw = tomllib.loads((EXAMPLES / "thesis_curve.toml").read_text())
+    assert "time.tolerance" not in {f.key for f in form_fields(raw)}
+    raw["time"]["dt"] = "auto"
+    keys = [f.key for f in form_fields(raw)]
+    assert keys[3:8] == ["time.dt", "time.tolerance", "time.dt_min", "time.dt_max",
+                         "time.dt_initial"]
+
+
+@pytest.mark.parametrize("dt", [0.00125, "auto"])
+def test_every_field_of_the_form_is_one_the_page_draws(dt):
+    from filvtk.app.scene_form import _widget
+
+    raw = tomllib.loads((EXAMPLES / "clover.toml").read_text())
+    raw["time"]["dt"] = dt
+    widgets = {f.key: _widget(f, raw) for f in form_fields(raw)}
+    assert {w["kind"] for w in widgets.values()} <= {"text", "choice", "bool"}
+    assert widgets["time.dt"]["value"] == str(dt)
+
+
 def test_a_value_set_by_the_form_keeps_the_rest_of_the_file(tmp_path):
     text = (EXAMPLES / "plectoneme.toml").read_text()
     edited = set_key(text, "filament.0.twist.total", 3.0)
@@ -88,6 +108,8 @@ def test_form_values_are_checked_like_a_scene():
         (EXAMPLES / "clover.toml").read_text()))}
     assert parse_value(fields["grid.points"], "128") == 128
     assert parse_value(fields["time.dt"], "1e-3") == 0.001
+    assert parse_value(fields["time.dt"], "auto") == parse_value(fields["time.dt"], '"auto"') \
+        == "auto"
     assert parse_value(fields["time.dt"], "  ") is UNSET
     assert parse_value(fields["time.scheme"], None) is UNSET
     assert parse_value(fields["effects.contact.enabled"], False) is False

@@ -76,7 +76,7 @@ def _filaments(raw: dict) -> list:
 
 def form_fields(raw: dict) -> list[Field]:
     """The form's keys for a scene read from TOML (``raw``), in the order shown."""
-    from ..scene import COMMON, FILAMENT, SCHEMES
+    from ..scene import ADAPTIVE_KEYS, AUTO, COMMON, FILAMENT, SCHEMES
     from ..shapes import PERIODIC_SHAPES, SHAPES
 
     model = raw.get("model", COMMON["model"].default)
@@ -88,6 +88,10 @@ def form_fields(raw: dict) -> list[Field]:
               Field("time.end", "time and grid", COMMON["time"]["end"]),
               Field("time.scheme", "time and grid", COMMON["time"]["scheme"], SCHEMES),
               Field("output.every", "time and grid", COMMON["output"]["every"])]
+    time = raw.get("time") if isinstance(raw.get("time"), dict) else {}
+    if time.get("dt") == AUTO:                          # the error control's keys
+        fields[4:4] = [Field(f"time.{k}", "time and grid", COMMON["time"][k])
+                       for k in ADAPTIVE_KEYS]
     if cls is None:
         return fields
     if len(cls.formulations) > 1:
@@ -157,15 +161,18 @@ def parse_value(field: Field, text: object) -> object:
     """
     if text is None:
         return UNSET                        # a cleared choice
-    if isinstance(text, str) and field.kind in ("float", "int", "str"):
+    if isinstance(text, str) and field.kind in ("float", "int", "str", "dt"):
         text = text.strip()
         if not text:
             return UNSET
-        if field.kind != "str":
+        if field.kind == "dt" and text.strip("'\"") == "auto":
+            text = "auto"                   # time.dt = "auto": variable steps
+        elif field.kind != "str":
             try:
                 text = tomllib.loads(f"v = {text}")["v"]
             except tomllib.TOMLDecodeError:
-                what = "a number" if field.kind == "float" else "a whole number"
+                what = {"float": "a number", "int": "a whole number",
+                        "dt": "a number or 'auto'"}[field.kind]
                 raise SceneError(f"must be {what}", key=field.key, value=text) from None
     return field.check(text)
 

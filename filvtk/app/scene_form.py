@@ -43,7 +43,7 @@ def _widget(field: Field, raw: dict) -> dict:
     """What the page needs to draw one field."""
     value = lookup(raw, field.key)
     default = field.spec.default
-    kind = {"float": "text", "int": "text", "str": "text"}.get(field.kind, field.kind)
+    kind = {"float": "text", "int": "text", "str": "text", "dt": "text"}.get(field.kind, field.kind)
     shown = value if kind in ("bool", "choice") else _text(value)
     if kind == "bool":
         shown = bool(value if value is not None else default)

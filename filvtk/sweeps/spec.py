@@ -29,12 +29,12 @@ import difflib
 import hashlib
 import itertools
 import json
-import math
 import sys
 from dataclasses import dataclass
 from pathlib import Path
 
 from ..errors import SceneError
+from ..schema import toml_value
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -251,21 +251,8 @@ def validate(plan: SweepPlan, points=None) -> list[str]:
 
 
 # --- TOML out ------------------------------------------------------------------------------------
-def value_text(v: object) -> str:
-    """A value as TOML text (also how parameter values appear in ``sweep.csv``)."""
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, float) and not math.isfinite(v):
-        return "nan" if math.isnan(v) else ("inf" if v > 0 else "-inf")
-    if isinstance(v, (int, float)):
-        return repr(v)
-    if isinstance(v, str):
-        return json.dumps(v)
-    if isinstance(v, (list, tuple)):
-        return "[" + ", ".join(value_text(x) for x in v) + "]"
-    if isinstance(v, dict):
-        return "{ " + ", ".join(f"{json.dumps(k)} = {value_text(x)}" for k, x in v.items()) + " }"
-    raise TypeError(f"cannot write {type(v).__name__} to TOML: {v!r}")
+#: a value as TOML text (read back equal by ``tomllib``)
+value_text = toml_value
 
 
 def to_toml(resolved: dict) -> str:
