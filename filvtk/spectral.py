@@ -11,11 +11,12 @@ numpy (and optionally pyfftw), so it runs in ParaView's Python (numpy 1.24).
 
 from __future__ import annotations
 
+import copy
 import os
 
 import numpy as np
 
-__all__ = ["Grid", "fft", "ifft", "rfft", "irfft", "backend", "planned"]
+__all__ = ["Grid", "fft", "ifft", "rfft", "irfft", "backend", "planned", "PlanOwner"]
 
 
 def _choose_backend() -> str:
@@ -108,6 +109,28 @@ def planned(kind: str, shape: tuple, n: int | None = None, private: bool = False
             return out
 
     return run, plan.input_array
+
+
+class PlanOwner:
+    """An object holding :func:`planned` transforms and their buffers, copied correctly.
+
+    A plan reads and writes its own buffers, so a deep copy of such an object (e.g. the model
+    replica of :meth:`filvtk.simulation.Simulation.check_first_steps`) must not deep-copy the
+    buffers: the copies would not be what the plan transforms.  A subclass lists what is made
+    anew in :meth:`_fresh`; a deep copy deep-copies every other attribute and takes those.
+    """
+
+    def _fresh(self) -> dict:
+        """The attributes a copy makes anew (new plans, new buffers), by name."""
+        raise NotImplementedError
+
+    def __deepcopy__(self, memo):
+        new = object.__new__(type(self))
+        memo[id(self)] = new
+        fresh = self._fresh()
+        for name, value in vars(self).items():
+            setattr(new, name, fresh[name] if name in fresh else copy.deepcopy(value, memo))
+        return new
 
 
 def fft(x: np.ndarray) -> np.ndarray:

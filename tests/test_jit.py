@@ -113,6 +113,21 @@ def test_compiled_rates_match_numpy(monkeypatch, example, tol):
     assert np.abs(sigma - sigma0).max() <= 1e-14 * np.abs(sigma0).max()
 
 
+@pytest.mark.parametrize("example", ["thesis_curve", "vortex_pair", "clover"])
+def test_a_copied_model_evaluates_as_the_model(example):
+    """A deep copy of a model (the replica that ``filvtk validate`` and the first-step check
+    step) has FFT plans of its own: its rates at a new state are the model's, bitwise."""
+    import copy
+
+    model, u = _model(example, 5)
+    replica = copy.deepcopy(model)
+    u2 = u * (1.0 + 1e-3)
+    f_replica = replica.explicit(0.0, u2)
+    f = model.explicit(0.0, u2)
+    assert np.array_equal(f_replica, f)
+    assert np.array_equal(replica.symbol(0.0, u2), model.symbol(0.0, u2))
+
+
 def _short_run(env: dict) -> dict:
     code = ("import json, sys, numpy as np, filvtk\n"
             "from filvtk.simulation import Simulation\n"

@@ -12,7 +12,7 @@ import numpy as np
 
 from .. import jit
 from ..jit import Kernel
-from ..spectral import planned
+from ..spectral import PlanOwner, planned
 
 __all__ = ["available", "CurvatureFlowKernels", "VortexKernels", "NORMAL_PART", "ORTHONORMAL"]
 
@@ -176,32 +176,48 @@ def _vortex_base(frames, c0, q0, out_frames, out_points):
             out_points[3 * f + i] = q0[f].real * u + q0[f].imag * v
 
 
-class VortexKernels:
-    """The compiled kernels, FFT plans and work arrays of nf vortex filaments of n points."""
+def _own_plans(**specs) -> dict:
+    """name=(kind, shape) -> {name: run, name + "_in": source}: private :func:`planned`
+    transforms (their buffers no other caller shares)."""
+    out = {}
+    for name, (kind, shape) in specs.items():
+        out[name], out[name + "_in"] = planned(kind, shape, private=True)
+    return out
+
+
+class VortexKernels(PlanOwner):
+    """The compiled kernels, FFT plans (this object's own) and work arrays of nf vortex
+    filaments of n points."""
 
     def __init__(self, nf: int, n: int):
+        self.shape = (nf, n)
         self.derivative, self.terms = _DERIVATIVE.get(), _TERMS.get()
         self.rates, self.dispersion, self.base = _RATES_V.get(), _DISPERSION.get(), _VBASE.get()
         self.normal_part, self.orthonormal = NORMAL_PART.get(), ORTHONORMAL.get()
-        self.both, self.both_in = planned("ifft", (2, nf, n))
-        self.fft, self.fft_in = planned("fft", (nf, n))
-        self.ifft, self.ifft_in = planned("ifft", (nf, n))
-        self.sums = np.zeros((nf, 2))
+        vars(self).update(self._fresh())
+
+    def _fresh(self) -> dict:
+        nf, n = self.shape
+        return {**_own_plans(both=("ifft", (2, nf, n)), fft=("fft", (nf, n)),
+                             ifft=("ifft", (nf, n))), "sums": np.zeros((nf, 2))}
 
 
 _DERIVATIVE, _TERMS, _RATES_V = Kernel(_derivative), Kernel(_vortex_terms), Kernel(_vortex_rates)
 _DISPERSION, _VBASE = Kernel(_dispersion), Kernel(_vortex_base)
 
 
-class CurvatureFlowKernels:
-    """The compiled kernels and the FFT plans (with their buffers) of one curvature flow of n
-    points in the uniform gauge (:meth:`filvtk.models.curvature_flow.CurvatureFlow.explicit`)."""
+class CurvatureFlowKernels(PlanOwner):
+    """The compiled kernels and the FFT plans (this object's own, with their buffers) of one
+    curvature flow of n points in the uniform gauge
+    (:meth:`filvtk.models.curvature_flow.CurvatureFlow.explicit`)."""
 
     def __init__(self, n: int):
+        self.n = n
         self.sources, self.rates = _SOURCES.get(), _RATES.get()
         self.symbol, self.base_rates = _SYMBOL.get(), _BASE.get()
-        self.both, self.both_in = planned("ifft", (2, n))
-        self.fft, self.fft_in = planned("fft", (n,))
-        self.ifft, self.ifft_in = planned("ifft", (n,))
-        self.ps = np.zeros(n, dtype=complex)
-        self.a2 = np.zeros(n)
+        vars(self).update(self._fresh())
+
+    def _fresh(self) -> dict:
+        n = self.n
+        return {**_own_plans(both=("ifft", (2, n)), fft=("fft", (n,)), ifft=("ifft", (n,))),
+                "ps": np.zeros(n, dtype=complex), "a2": np.zeros(n)}

@@ -14,7 +14,7 @@ import numpy as np
 
 from .. import jit
 from ..jit import Kernel
-from ..spectral import planned
+from ..spectral import PlanOwner, planned
 
 __all__ = ["RodKernels", "available"]
 
@@ -154,24 +154,28 @@ _VELOCITIES, _SPINS, _RATE = Kernel(_velocities), Kernel(_spins), Kernel(_curvat
 _STIFF = Kernel(_stiff)
 
 
-class RodKernels:
+class RodKernels(PlanOwner):
     """Rod.head, force_terms and tail of one rod with their pointwise work compiled (the
     same formulas and returns), the kernels writing into and reading from FFT plans of this
     rod's own (:func:`filvtk.spectral.planned`, ``private``: their buffers live until the
-    rod's next evaluation; what the evaluation returns is copied out of them)."""
+    rod's next evaluation; what the evaluation returns is copied out of them; a copy of the
+    rod makes its own)."""
 
     def __init__(self, rod):
-        n = rod.grid.n
         self.rod = rod
         self.k = [k.get() for k in (_SHAPE, _DERIVS, _MOMENTS, _COMPONENTS, _FILTERED,
                                     _FORCED, _VELOCITIES, _SPINS, _RATE)]
+        self.plan = self._fresh()["plan"]
+
+    def _fresh(self) -> dict:
+        n = self.rod.grid.n
         plan = {name: planned(kind, (rows, n), private=True) if rows else
                 planned(kind, (n,), private=True)
                 for name, kind, rows in (("a", "ifft", 4), ("psi", "fft", 0), ("d", "ifft", 3),
                                          ("g", "fft", 2), ("gg", "ifft", 4), ("c", "fft", 3),
                                          ("z", "ifft", 3), ("t", "fft", 0))}
-        self.plan = plan
-        self.plan["g"][1][:] = 0.0                   # g_T is real: its imaginary part stays 0
+        plan["g"][1][:] = 0.0                        # g_T is real: its imaginary part stays 0
+        return {"plan": plan}
 
     def sigma_psi(self, wbar: float) -> np.ndarray:
         """Rod._sigma_psi's symbol at <omega> = wbar (a new array)."""

@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..jit import Kernel
-from ..spectral import Grid, irfft, planned, rfft
+from ..spectral import Grid, PlanOwner, irfft, planned, rfft
 from .base import TWO_PI
 
 __all__ = ["TensionSolver"]
@@ -18,7 +18,7 @@ def _squares(z: np.ndarray) -> np.ndarray:
     return z * z
 
 
-class TensionSolver:
+class TensionSolver(PlanOwner):
     """Periodic tension problem (d_ss - V) Lambda = rhs, V = |psi|^2 >= 0, by preconditioned CG.
 
     The SPD form (-d_ss + V) Lambda = -rhs is solved with the Fourier-diagonal preconditioner
@@ -47,10 +47,15 @@ class TensionSolver:
         self.times = np.full(self.DEPTH, np.nan)            # and their times
         self.iterations = 0
         self._buf = np.zeros((2, grid.kr.size), dtype=complex)
-        self._fast = None
-        if _UPDATE.get() is not None:       # compiled CG: the plans' own buffers
-            self._fast = (_UPDATE.get(), _DIRECTION.get(), planned("irfft", (2, grid.kr.size), n),
-                          planned("rfft", (n,)))
+        self._fast = self._fresh()["_fast"]
+
+    def _fresh(self) -> dict:
+        """The compiled CG's kernels and private plans (their own buffers), None without."""
+        if _UPDATE.get() is None:
+            return {"_fast": None}
+        return {"_fast": (_UPDATE.get(), _DIRECTION.get(),
+                          planned("irfft", (2, self.n // 2 + 1), self.n, private=True),
+                          planned("rfft", (self.n,), private=True))}
 
     def guess(self, t: float | None) -> np.ndarray:
         """Initial guess at time t: Lagrange extrapolation of the last solutions in time (when
