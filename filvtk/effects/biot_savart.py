@@ -163,13 +163,6 @@ class _Sources:
             self.ey = self.Y @ shift
 
 
-def _inverse_cube_root(q: np.ndarray) -> np.ndarray:
-    """q^{-3/2} in place, as 1 / (q sqrt q) (eight times faster than ``power``)."""
-    root = np.sqrt(q)
-    root *= q
-    return np.divide(1.0, root, out=q)
-
-
 def _pair_loops(x, a, delta2, shift, n, images, out):
     """The pair sums of :func:`_pair_sum` as loops (compiled by numba; targets = sources).
 
@@ -231,7 +224,7 @@ def _pair_sum(x, src: _Sources, win=None, images=(0,), shift=None, self_rows=Non
     base += src.yy_d2[None, :]                                     # |x - Y|^2 + delta^2
     rows = np.arange(len(x))
     if win is None:
-        g = _inverse_cube_root(base)
+        g = np.power(base, -1.5, out=base)
         if self_rows is not None:
             g[rows, self_rows] = 0.0
         prod = g @ src.AB
@@ -243,7 +236,7 @@ def _pair_sum(x, src: _Sources, win=None, images=(0,), shift=None, self_rows=Non
     g = np.zeros_like(base)
     gm = np.zeros_like(base)
     for m in images:
-        k = _inverse_cube_root(base + m * (m * ee - 2.0 * e_off))
+        k = np.power(base + m * (m * ee - 2.0 * e_off), -1.5)
         if m == 0 and self_rows is not None:
             k[rows, self_rows] = 0.0
         g += k
