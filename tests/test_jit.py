@@ -128,14 +128,17 @@ def test_a_copied_model_evaluates_as_the_model(example):
     assert np.array_equal(replica.symbol(0.0, u2), model.symbol(0.0, u2))
 
 
-def _short_run(env: dict) -> dict:
-    code = ("import json, sys, numpy as np, filvtk\n"
+def _short_run(env: dict, absent: bool = False) -> dict:
+    """A short thesis_curve run in a subprocess (``absent``: as where numba is not installed,
+    its import made to fail)."""
+    code = (("import sys; sys.modules['numba'] = None\n" if absent else "")
+            + "import json, sys, numpy as np, filvtk\n"
             "from filvtk.simulation import Simulation\n"
             "s = Simulation(filvtk.load_scene(sys.argv[1], overrides={'time.end': 0.05, "
             "'grid.points': 64}), progress=False)\n"
             "s.advance(s.total_steps)\n"
             "print(json.dumps({'u': [[z.real, z.imag] for z in s.stepper.u], "
-            "'numba': 'numba' in sys.modules, 'jit': filvtk.jit.backend()}))\n")
+            "'numba': sys.modules.get('numba') is not None, 'jit': filvtk.jit.backend()}))\n")
     out = subprocess.run([sys.executable, "-c", code, str(ROOT / "examples" / "thesis_curve.toml")],
                          env=env, capture_output=True, text=True, check=True)
     return json.loads(out.stdout.strip().splitlines()[-1])
@@ -151,6 +154,15 @@ def test_numpy_fallback_runs_without_numba_and_agrees():
         assert compiled["jit"] == "numba"
         a, b = np.array(plain["u"]), np.array(compiled["u"])
         assert np.abs(a - b).max() < 1e-10 * np.abs(a).max()
+
+
+def test_without_numba_installed_the_numpy_code_runs_bitwise():
+    """Where numba cannot be imported (FILVTK_JIT unset) the package runs the numpy code: the
+    state is FILVTK_JIT=numpy's, bitwise."""
+    env = {k: v for k, v in os.environ.items() if k != "FILVTK_JIT"}
+    missing = _short_run(env, absent=True)
+    assert missing["jit"] == "numpy" and not missing["numba"]
+    assert missing["u"] == _short_run(dict(env, FILVTK_JIT="numpy"))["u"]
 
 
 def test_bad_jit_setting_is_refused():
