@@ -23,7 +23,7 @@ from functools import lru_cache
 
 import numpy as np
 
-from .jit import Kernel
+from ._frame_loops import FRAMES
 from .spectral import Grid, irfft, rfft
 
 __all__ = [
@@ -609,10 +609,11 @@ def frames_and_points(L: float, psi: np.ndarray, omega, frame0, X0, order: int =
     diagnostics (the per-step path of a model: ``psi`` complex (N,), order 4 by default).
 
     ``compiled``: with numba, the rotations and their prefix product as one sequential
-    compiled loop (:func:`_frames_loops`; equal to the scan to rounding, not bitwise; a
-    uniform ``omega`` only); without numba, or False, the numpy code (bitwise as before).
+    compiled loop (:func:`filvtk._frame_loops.frames_loops`; equal to the scan to rounding,
+    not bitwise; a uniform ``omega`` only); without numba, or False, the numpy code (bitwise
+    as before).
     """
-    kernel = _FRAMES.get() if compiled else None
+    kernel = FRAMES.get() if compiled else None
     if kernel is None:
         X, frame, _, _ = _integrate(L, psi, omega, frame0, X0, order)
         return X, frame
@@ -649,58 +650,6 @@ def _integrate(L, psi, omega, frame0, X0, order):
     return X, frame, R, mean_T
 
 
-def _frames_loops(moments, frames0, out):
-    """Magnus exponent (order 4 or 6 by the number of moments), rotation (Rodrigues) and the
-    sequential prefix product of every cell of every filament: the loop form of
-    :func:`magnus_exponent`, :func:`rotations` and :func:`cumulative_product` (compiled).
-
-    moments (p, nf, 3, N); frames0 (nf, 3, 3); out (nf, N, 3, 3) with out[f, 0] = frames0[f].
-    """
-    p, nf, n = moments.shape[0], moments.shape[1], moments.shape[3]
-    w = np.empty(3)
-    for f in range(nf):
-        out[f, 0] = frames0[f]
-        for j in range(n - 1):
-            a10, a11, a12 = moments[0, f, 0, j], moments[0, f, 1, j], moments[0, f, 2, j]
-            a20, a21, a22 = moments[1, f, 0, j], moments[1, f, 1, j], moments[1, f, 2, j]
-            if p == 2:                      # Omega = a1 - [a1, a2] / 12, [x, y] = -(x cross y)
-                w[0] = a10 - (a12 * a21 - a11 * a22) / 12.0
-                w[1] = a11 - (a10 * a22 - a12 * a20) / 12.0
-                w[2] = a12 - (a11 * a20 - a10 * a21) / 12.0
-            else:
-                a30, a31, a32 = moments[2, f, 0, j], moments[2, f, 1, j], moments[2, f, 2, j]
-                c10, c11, c12 = a12 * a21 - a11 * a22, a10 * a22 - a12 * a20, a11 * a20 - a10 * a21
-                y0, y1, y2 = 2.0 * a30 + c10, 2.0 * a31 + c11, 2.0 * a32 + c12
-                c20 = (a12 * y1 - a11 * y2) / -60.0
-                c21 = (a10 * y2 - a12 * y0) / -60.0
-                c22 = (a11 * y0 - a10 * y1) / -60.0
-                x0, x1, x2 = c10 - 20.0 * a10 - a30, c11 - 20.0 * a11 - a31, c12 - 20.0 * a12 - a32
-                y0, y1, y2 = a20 + c20, a21 + c21, a22 + c22
-                w[0] = a10 + a30 / 12.0 + (x2 * y1 - x1 * y2) / 240.0
-                w[1] = a11 + a31 / 12.0 + (x0 * y2 - x2 * y0) / 240.0
-                w[2] = a12 + a32 / 12.0 + (x1 * y0 - x0 * y1) / 240.0
-            t = np.sqrt(w[0] * w[0] + w[1] * w[1] + w[2] * w[2]) + 1e-300
-            sn = np.sin(0.5 * t) / t
-            q0, q1, q2, q3 = np.cos(0.5 * t), -w[2] * sn, w[1] * sn, -w[0] * sn
-            r00 = q0 * q0 + q1 * q1 - q2 * q2 - q3 * q3
-            r01 = 2.0 * (q1 * q2 - q0 * q3)
-            r02 = 2.0 * (q1 * q3 + q0 * q2)
-            r10 = 2.0 * (q1 * q2 + q0 * q3)
-            r11 = q0 * q0 - q1 * q1 + q2 * q2 - q3 * q3
-            r12 = 2.0 * (q2 * q3 - q0 * q1)
-            r20 = 2.0 * (q1 * q3 - q0 * q2)
-            r21 = 2.0 * (q2 * q3 + q0 * q1)
-            r22 = q0 * q0 - q1 * q1 - q2 * q2 + q3 * q3
-            for c in range(3):
-                f0, f1, f2 = out[f, j, 0, c], out[f, j, 1, c], out[f, j, 2, c]
-                out[f, j + 1, 0, c] = r00 * f0 + r01 * f1 + r02 * f2
-                out[f, j + 1, 1, c] = r10 * f0 + r11 * f1 + r12 * f2
-                out[f, j + 1, 2, c] = r20 * f0 + r21 * f1 + r22 * f2
-
-
-_FRAMES = Kernel(_frames_loops)
-
-
 def reconstruct_many(lengths, psi, omega, frames0, X0, shifts, order: int = 6
                      ) -> tuple[np.ndarray, np.ndarray]:
     """(X (nf, N, 3), frames (nf, N, 3, 3)) of several filaments, as :func:`reconstruct` gives
@@ -711,7 +660,7 @@ def reconstruct_many(lengths, psi, omega, frames0, X0, shifts, order: int = 6
     lengths (nf,), psi (nf, N) complex, omega (nf,) uniform twists, frames0 (nf, 3, 3)
     orthonormal base frames, X0 (nf, 3), shifts: per filament None or the period shift.
     """
-    kernel = _FRAMES.get()
+    kernel = FRAMES.get()
     nf, n = psi.shape
     if kernel is None:
         recs = [reconstruct(lengths[j], psi[j], omega[j], frames0[j], X0[j], shift=shifts[j],
