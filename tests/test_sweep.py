@@ -259,18 +259,24 @@ def test_resume_after_the_sweep_was_killed_keeps_finished_points_and_continues_t
     with processes() as start:
         sweep = start([*PY, "filvtk", "sweep", str(path), "--out", str(out), "--workers", "2"])
 
+        def halfway_points():
+            return [p.parent for p in points.glob("*/checkpoint.h5")
+                    if not (p.parent / "point.json").exists() and frames(p.parent) > 6]
+
         def one_finished_one_halfway():
             finished = sorted(points.glob("*/point.json"))
-            halfway = [p for p in points.glob("*/checkpoint.h5")
-                       if not (p.parent / "point.json").exists() and frames(p.parent) > 6]
-            return finished and halfway and (finished, halfway[0].parent)
-        finished, halfway = wait_for(one_finished_one_halfway, what="a point halfway")
+            return finished and halfway_points() and finished
+        finished = wait_for(one_finished_one_halfway, what="a point halfway")
         children = psutil.Process(sweep.pid).children(recursive=True)
         os.kill(sweep.pid, signal.SIGKILL)
         sweep.wait(timeout=30)
         wait_for(lambda: not any(c.is_running() and c.status() != "zombie" for c in children),
                  30, "the workers to end")
-    assert not (halfway / "point.json").exists()
+    # a point may still finish while its worker ends (a point takes well under a second):
+    # the one to continue is one the killed sweep left halfway
+    left = halfway_points()
+    assert left, "every point in progress finished before its worker ended"
+    halfway = left[0]
     kept = {p.parent.name: p.read_text() for p in finished}
     first_frame = halfway / "centerline" / "centerline_000000.vtp"
     mtime = first_frame.stat().st_mtime_ns
