@@ -23,6 +23,7 @@ from functools import lru_cache
 
 import numpy as np
 
+from ._frame_loops import FRAMES
 from .spectral import Grid, irfft, rfft
 
 __all__ = [
@@ -37,6 +38,7 @@ __all__ = [
     "frenet_from_psi",
     "psi_from_frenet",
     "reconstruct",
+    "reconstruct_many",
 ]
 
 TWO_PI = 2.0 * np.pi
@@ -601,12 +603,33 @@ def reconstruct(L: float, psi, omega, frame0, X0, shift=None, order: int = 6
                           frame_closure=frame_closure, tangent_closure=tangent_closure)
 
 
-def frames_and_points(L: float, psi: np.ndarray, omega, frame0, X0, order: int = 4
-                      ) -> tuple[np.ndarray, np.ndarray]:
+def frames_and_points(L: float, psi: np.ndarray, omega, frame0, X0, order: int = 4,
+                      compiled: bool = False) -> tuple[np.ndarray, np.ndarray]:
     """(X, frame) of a closed curve as :func:`reconstruct` gives them, without its closure
-    diagnostics (the per-step path of a model: ``psi`` complex (N,), order 4 by default)."""
-    X, frame, _, _ = _integrate(L, psi, omega, frame0, X0, order)
-    return X, frame
+    diagnostics (the per-step path of a model: ``psi`` complex (N,), order 4 by default).
+
+    ``compiled``: with numba, the rotations and their prefix product as one sequential
+    compiled loop (:func:`filvtk._frame_loops.frames_loops`; equal to the scan to rounding,
+    not bitwise; a uniform ``omega`` only); without numba, or False, the numpy code (bitwise
+    as before).
+    """
+    kernel = FRAMES.get() if compiled else None
+    if kernel is None:
+        X, frame, _, _ = _integrate(L, psi, omega, frame0, X0, order)
+        return X, frame
+    if order not in _MOMENT_WEIGHTS:
+        raise ValueError(f"Magnus order must be 4 or 6, got {order!r}")
+    n = psi.shape[-1]
+    scale = L / TWO_PI
+    generator = np.empty((3, n))
+    generator[0], generator[1], generator[2] = psi.real, psi.imag, omega
+    generator *= scale
+    moments = magnus_moments(generator, order)
+    frame = np.empty((1, n, 3, 3))
+    kernel(moments[:, None], np.ascontiguousarray(frame0, dtype=float)[None], frame)
+    frame = frame[0]
+    F, _ = cached_grid(n).antideriv(frame[:, 0, :].T, scale=scale)
+    return F.T + X0, frame
 
 
 def _integrate(L, psi, omega, frame0, X0, order):
@@ -625,3 +648,42 @@ def _integrate(L, psi, omega, frame0, X0, order):
     F, mean_T = cached_grid(n).antideriv(frame[:, 0, :].T, scale=scale)
     X = F.T + X0
     return X, frame, R, mean_T
+
+
+def reconstruct_many(lengths, psi, omega, frames0, X0, shifts, order: int = 6
+                     ) -> tuple[np.ndarray, np.ndarray]:
+    """(X (nf, N, 3), frames (nf, N, 3, 3)) of several filaments, as :func:`reconstruct` gives
+    them, without the closure diagnostics: batched transforms and, with numba, the rotations
+    and their prefix product as one compiled sequential loop (equal to :func:`reconstruct` to
+    rounding: 1e-13 at N = 1024); without numba, :func:`reconstruct` per filament (bitwise).
+
+    lengths (nf,), psi (nf, N) complex, omega (nf,) uniform twists, frames0 (nf, 3, 3)
+    orthonormal base frames, X0 (nf, 3), shifts: per filament None or the period shift.
+    """
+    kernel = FRAMES.get()
+    nf, n = psi.shape
+    if kernel is None:
+        recs = [reconstruct(lengths[j], psi[j], omega[j], frames0[j], X0[j], shift=shifts[j],
+                            order=order) for j in range(nf)]
+        return np.stack([r.X for r in recs]), np.stack([r.frame for r in recs])
+    if order not in _MOMENT_WEIGHTS:
+        raise ValueError(f"Magnus order must be 4 or 6, got {order!r}")
+    scale = np.asarray(lengths, dtype=float) / TWO_PI
+    generator = np.empty((nf, 3, n))
+    generator[:, 0], generator[:, 1] = psi.real, psi.imag
+    generator[:, 2] = np.asarray(omega, dtype=float)[:, None]
+    generator *= scale[:, None, None]
+    phases = _moment_phases(n, order)
+    moments = irfft(rfft(generator)[None] * phases[:, None, None, :], n)
+    frames = np.empty((nf, n, 3, 3))
+    kernel(moments, np.ascontiguousarray(frames0, dtype=float), frames)
+    grid = cached_grid(n)
+    That = rfft(np.ascontiguousarray(frames[:, :, 0, :].transpose(0, 2, 1)))
+    That *= grid._inv_ikr * scale[:, None, None]
+    F = irfft(That, n)
+    F -= F[..., :1]
+    X = F.transpose(0, 2, 1) + np.asarray(X0, dtype=float)[:, None, :]
+    for j, shift in enumerate(shifts):
+        if shift is not None:
+            X[j] += np.multiply.outer(np.arange(n) / n, _shift_vector(shift))
+    return X, frames

@@ -11,11 +11,12 @@ numpy (and optionally pyfftw), so it runs in ParaView's Python (numpy 1.24).
 
 from __future__ import annotations
 
+import copy
 import os
 
 import numpy as np
 
-__all__ = ["Grid", "fft", "ifft", "rfft", "irfft", "backend"]
+__all__ = ["Grid", "fft", "ifft", "rfft", "irfft", "backend", "planned", "PlanOwner"]
 
 
 def _choose_backend() -> str:
@@ -67,6 +68,69 @@ def _run(kind: str, x: np.ndarray, n: int, dtype: str) -> np.ndarray:
         plan = _PLANS[key] = _plan(kind, x.shape, dtype, n)
     plan.input_array[...] = x            # casts to the plan's dtype
     return plan().copy()
+
+
+def planned(kind: str, shape: tuple, n: int | None = None, private: bool = False):
+    """A transform of one fixed input shape for a per-step path: ``(run, source)``.
+
+    ``kind`` is ``"fft"``, ``"ifft"``, ``"rfft"`` or ``"irfft"`` (along the last axis; ``n``
+    the output length of ``irfft``).  ``source`` is an array of the input's shape to write the
+    input into (pyFFTW: the plan's own input buffer) and ``run()`` transforms what ``source``
+    holds and returns the result, an array that the next ``run()`` overwrites (pyFFTW: the
+    plan's output buffer, no copy).  The plan is the one :func:`fft` and the others use, so the
+    results are bitwise theirs.  ``private``: a plan of its own (the same transform), whose
+    buffers no other caller of this shape shares.
+    """
+    shape = tuple(shape)
+    n = shape[-1] if n is None else int(n)
+    dtype = "float64" if kind == "rfft" else "complex128"
+    if _BACKEND == "numpy":
+        source = np.zeros(shape, dtype=dtype)
+        numpy_kind = {"fft": np.fft.fft, "ifft": np.fft.ifft, "rfft": np.fft.rfft}
+        if kind == "irfft":
+            return (lambda: np.fft.irfft(source, n=n, axis=-1)), source
+        transform = numpy_kind[kind]
+        return (lambda: transform(source, axis=-1)), source
+    key = (kind, shape, n)
+    plan = _PLANS.get(key) if not private else _plan(kind, shape, dtype, n)
+    if plan is None:
+        plan = _PLANS[key] = _plan(kind, shape, dtype, n)
+    out, execute = plan.output_array, plan.execute
+    if kind in ("ifft", "irfft"):                 # what the plan's __call__ does after execute
+        scaling = 1 / float(plan.N)
+
+        def run() -> np.ndarray:
+            execute()
+            out.__imul__(scaling)
+            return out
+    else:
+        def run() -> np.ndarray:
+            execute()
+            return out
+
+    return run, plan.input_array
+
+
+class PlanOwner:
+    """An object holding :func:`planned` transforms and their buffers, copied correctly.
+
+    A plan reads and writes its own buffers, so a deep copy of such an object (e.g. the model
+    replica of :meth:`filvtk.simulation.Simulation.check_first_steps`) must not deep-copy the
+    buffers: the copies would not be what the plan transforms.  A subclass lists what is made
+    anew in :meth:`_fresh`; a deep copy deep-copies every other attribute and takes those.
+    """
+
+    def _fresh(self) -> dict:
+        """The attributes a copy makes anew (new plans, new buffers), by name."""
+        raise NotImplementedError
+
+    def __deepcopy__(self, memo):
+        new = object.__new__(type(self))
+        memo[id(self)] = new
+        fresh = self._fresh()
+        for name, value in vars(self).items():
+            setattr(new, name, fresh[name] if name in fresh else copy.deepcopy(value, memo))
+        return new
 
 
 def fft(x: np.ndarray) -> np.ndarray:

@@ -68,13 +68,17 @@ Imports only numpy and scipy.
 
 from __future__ import annotations
 
+from functools import lru_cache
+
 import numpy as np
 from scipy.optimize import brentq
 from scipy.special import ellipe, ellipk, k0, k1
 
+from .. import jit
 from ..parts import Contribution, Effect
 from ..shapes import common_period
 from ..spectral import Grid
+from ._biot_savart_loops import PAIR_LOOPS
 
 __all__ = ["BiotSavart", "rm_circle_integral", "rm_dispersion", "ring_speed",
            "ring_speed_asymptotic", "circle_model_sum", "local_log"]
@@ -147,6 +151,7 @@ class _Sources:
 
     def __init__(self, X, T, lengths, circulation, shift, delta2: float):
         nf, n = X.shape[:2]
+        self.nf, self.n, self.delta2 = nf, n, delta2
         ds = np.asarray(lengths, dtype=float) / n
         self.A = ((circulation * ds)[:, None, None] * T).reshape(nf * n, 3)
         self.Y = X.reshape(nf * n, 3)
@@ -193,8 +198,29 @@ def _pair_sum(x, src: _Sources, win=None, images=(0,), shift=None, self_rows=Non
     return np.cross(prod[:, :3], x) - prod[:, 3:] - gm @ src.C
 
 
-def _blocked_sum(x, src, win=None, images=(0,), shift=None, is_self=False):
-    """_pair_sum over blocks of target rows (bounded memory)."""
+@lru_cache(maxsize=4)
+def _tiled_window(n: int, nf: int) -> np.ndarray:
+    """(nf N, nf N) window offsets of all filaments' points (:func:`_window` per block)."""
+    return np.tile(_window(n), (nf, nf))
+
+
+def _blocked_sum(x, src, images=(0,), shift=None, is_self=False):
+    """The pair sums of the sources' own points x = src.Y (M = nf N rows, 3): with numba by
+    :func:`~filvtk.effects._biot_savart_loops.pair_loops`, else by :func:`_pair_sum` over
+    blocks of target rows (bounded memory).
+
+    ``shift`` None: closed filaments (no windows); else the window offsets of z-periodic
+    filaments and the images ``images``.  ``is_self``: the images include m = 0, whose
+    coincident pairs are removed.
+    """
+    kernel = PAIR_LOOPS.get()
+    if kernel is not None:
+        out = np.empty((3, len(x)))
+        e = np.zeros(3) if shift is None else np.asarray(shift, dtype=float)
+        kernel(np.ascontiguousarray(x.T), np.ascontiguousarray(src.A.T), src.delta2, e, src.n,
+               np.asarray(images, dtype=np.int64), out)
+        return out.T
+    win = None if shift is None else _tiled_window(src.n, src.nf)
     m = len(x)
     rows = max(1, _BLOCK_ENTRIES // max(len(src.Y), 1))
     out = np.empty((m, 3))
@@ -269,13 +295,9 @@ class BiotSavart(Effect):
         #: (nf,) coefficient of kappa B taken implicitly: (Gamma/4pi) ln(l_c/delta)
         self.local_circulation = self.circulation / FOUR_PI * np.array(
             [local_log(L, self.delta, self.n) for L in lengths])
-        nf = len(self.circulation)
         if self.shift is not None:
-            self._win = np.tile(_window(self.n), (nf, nf))         # (nf N, nf N)
             self._stride = _stride(self.n, far_points)
-            nc = self.n // self._stride
-            self._win_far = np.tile(_window(nc), (nf, nf))
-            self._far_grid = Grid(nc)
+            self._far_grid = Grid(self.n // self._stride)
 
     @classmethod
     def build(cls, params, context) -> BiotSavart:
@@ -286,7 +308,9 @@ class BiotSavart(Effect):
 
     @classmethod
     def memory_estimate(cls, scene) -> int:
-        """The (nf N)^2 window-offset matrices of z-periodic filaments."""
+        """The (nf N)^2 window-offset matrices of z-periodic filaments (numpy code only)."""
+        if jit.enabled():
+            return 0
         rows = len(scene.filaments) * scene.points
         return 24 * rows * rows if any(f.periodic for f in scene.filaments) else 0
 
@@ -311,7 +335,7 @@ class BiotSavart(Effect):
         if self.shift is None:
             u = _blocked_sum(x, src, is_self=True).reshape(nf, n, 3)
         else:
-            u = _blocked_sum(x, src, self._win, (-1, 0, 1), self.shift, True).reshape(nf, n, 3)
+            u = _blocked_sum(x, src, (-1, 0, 1), self.shift, True).reshape(nf, n, 3)
             u += _junction(Xc, src.A.reshape(nf, n, 3), self.shift, d2)
             u += self._far_images(Xc, T, lengths)
         u /= FOUR_PI
@@ -339,7 +363,7 @@ class BiotSavart(Effect):
         nc = Xs.shape[1]
         src = _Sources(Xs, T[:, sub], lengths, self.circulation, self.shift, self.delta**2)
         ms = [m for m in range(-self.images, self.images + 1) if abs(m) >= 2]
-        u = _blocked_sum(Xs.reshape(nf * nc, 3), src, self._win_far, ms, self.shift)
+        u = _blocked_sum(Xs.reshape(nf * nc, 3), src, ms, self.shift)
         u = u.reshape(nf, nc, 3) - _junction(Xs, src.A.reshape(nf, nc, 3), self.shift,
                                              self.delta**2)
         if nc == n:
