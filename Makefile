@@ -14,7 +14,7 @@ $(PY):
 	$(PIP) install -U pip
 
 $(VENV)/.demo-installed: pyproject.toml | $(PY)
-	$(PIP) install -e ".[fft]"
+	$(PIP) install -e ".[fft,jit]"
 	touch $@
 
 $(VENV)/.test-installed: pyproject.toml | $(PY)
