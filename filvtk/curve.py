@@ -617,14 +617,7 @@ def frames_and_points(L: float, psi: np.ndarray, omega, frame0, X0, order: int =
     if kernel is None:
         X, frame, _, _ = _integrate(L, psi, omega, frame0, X0, order)
         return X, frame
-    if order not in _MOMENT_WEIGHTS:
-        raise ValueError(f"Magnus order must be 4 or 6, got {order!r}")
-    n = psi.shape[-1]
-    scale = L / TWO_PI
-    generator = np.empty((3, n))
-    generator[0], generator[1], generator[2] = psi.real, psi.imag, omega
-    generator *= scale
-    moments = magnus_moments(generator, order)
+    n, scale, moments = _moments(L, psi, omega, order)
     frame = np.empty((1, n, 3, 3))
     kernel(moments[:, None], np.ascontiguousarray(frame0, dtype=float)[None], frame)
     frame = frame[0]
@@ -632,8 +625,8 @@ def frames_and_points(L: float, psi: np.ndarray, omega, frame0, X0, order: int =
     return F.T + X0, frame
 
 
-def _integrate(L, psi, omega, frame0, X0, order):
-    """X (closed: mean of T removed), frames, the cell rotations [frame0, R_0 ...] and <T>."""
+def _moments(L, psi, omega, order):
+    """N, L / 2 pi and the Magnus moments of the generator (scaled psi.real, psi.imag, omega)."""
     if order not in _MOMENT_WEIGHTS:
         raise ValueError(f"Magnus order must be 4 or 6, got {order!r}")
     n = psi.shape[-1]
@@ -641,9 +634,15 @@ def _integrate(L, psi, omega, frame0, X0, order):
     generator = np.empty((3, n))
     generator[0], generator[1], generator[2] = psi.real, psi.imag, omega
     generator *= scale
+    return n, scale, magnus_moments(generator, order)
+
+
+def _integrate(L, psi, omega, frame0, X0, order):
+    """X (closed: mean of T removed), frames, the cell rotations [frame0, R_0 ...] and <T>."""
+    n, scale, moments = _moments(L, psi, omega, order)
     R = np.empty((n + 1, 3, 3))           # [frame0, R_0, ..., R_{N-1}]
     R[0] = frame0
-    rotations(magnus_exponent(magnus_moments(generator, order)), out=R[1:])
+    rotations(magnus_exponent(moments), out=R[1:])
     frame = cumulative_product(R[:n])     # frame_j = R_{j-1} ... R_0 frame0
     F, mean_T = cached_grid(n).antideriv(frame[:, 0, :].T, scale=scale)
     X = F.T + X0
