@@ -99,7 +99,8 @@ print(json.dumps({{"modules": sorted(m for m in sys.modules if m.startswith("fil
                      "effects.contact.enabled": False},
      ["filvtk.effects", "filvtk.effects.contact"]),
     ("vortex_pair.toml", {"grid.points": 64}, ["filvtk.effects", "filvtk.effects.kmd"]),
-    ("vortex_ring.toml", {}, ["filvtk.effects", "filvtk.effects.biot_savart"]),
+    ("vortex_ring.toml", {}, ["filvtk.effects", "filvtk.effects._biot_savart_loops",
+                              "filvtk.effects.biot_savart"]),       # with its compiled loops
     ("vortex_ring.toml", {"effects.interaction": "none"}, ["filvtk.effects"]),
     ("thesis_curve.toml", {"grid.points": 64}, ["filvtk.effects"]),
     ("thesis_curve.toml", {"grid.points": 64, "effects.flow.velocity": [0.0, 0.0, 1.0]},
