@@ -11,7 +11,9 @@ loops sum in another order), not bitwise.
 ImportError if it is missing); unset, numba is used when it can be imported.  numba itself is
 imported only when a kernel is first used, and every kernel is compiled once per machine and
 then loaded from numba's on-disk cache (``__pycache__`` beside the module, or
-``NUMBA_CACHE_DIR``).  This module imports only the standard library.
+``NUMBA_CACHE_DIR``).  A value of ``FILVTK_JIT`` it does not allow is a
+:class:`~filvtk.errors.SceneError` where the first model is built (exit 2).  This module
+imports only the standard library (and :mod:`filvtk.errors`).
 """
 
 from __future__ import annotations
@@ -23,29 +25,36 @@ __all__ = ["enabled", "backend", "Kernel"]
 
 
 def _choose() -> bool:
+    """Whether to compile, from ``FILVTK_JIT`` (a SceneError names a value it does not allow)."""
+    from .errors import SceneError
+
     wanted = os.environ.get("FILVTK_JIT", "").strip().lower()
     if wanted not in ("", "numpy", "numba"):
-        raise ValueError(f"FILVTK_JIT={wanted!r}: allowed values are 'numba' and 'numpy'")
+        raise SceneError("allowed values are 'numba', 'numpy' or unset (numba when installed)",
+                         key="FILVTK_JIT (environment)", value=os.environ["FILVTK_JIT"])
     if wanted == "numpy":
         return False
     found = importlib.util.find_spec("numba") is not None
     if wanted == "numba" and not found:
-        raise ImportError("FILVTK_JIT=numba but numba is not installed: "
-                          "pip install 'filvtk[jit]'")
+        raise SceneError("numba is not installed: pip install 'filvtk[jit]', or unset it",
+                         key="FILVTK_JIT (environment)", value=os.environ["FILVTK_JIT"])
     return found
 
 
-_ENABLED = _choose()
+_ENABLED: bool | None = None           # chosen on first use, not at import
 
 
 def enabled() -> bool:
     """True when the compiled kernels are used."""
+    global _ENABLED
+    if _ENABLED is None:
+        _ENABLED = _choose()
     return _ENABLED
 
 
 def backend() -> str:
     """``"numba"`` or ``"numpy"``."""
-    return "numba" if _ENABLED else "numpy"
+    return "numba" if enabled() else "numpy"
 
 
 class Kernel:
@@ -70,7 +79,7 @@ class Kernel:
 
     def get(self):
         """The compiled function (numba dispatcher), or None without numba."""
-        if not _ENABLED:
+        if not enabled():
             return None
         if self._compiled is None:
             import numba

@@ -165,8 +165,18 @@ def test_without_numba_installed_the_numpy_code_runs_bitwise():
     assert missing["u"] == _short_run(dict(env, FILVTK_JIT="numpy"))["u"]
 
 
-def test_bad_jit_setting_is_refused():
-    out = subprocess.run([sys.executable, "-c", "import filvtk.jit"],
-                         env=dict(os.environ, FILVTK_JIT="cython"), capture_output=True,
-                         text=True, check=False)
-    assert out.returncode != 0 and "FILVTK_JIT='cython'" in out.stderr
+@pytest.mark.parametrize("value, absent, says", [
+    ("fast", False, "allowed values are 'numba', 'numpy' or unset (numba when installed)"),
+    ("numba", True, "numba is not installed: pip install 'filvtk[jit]', or unset it"),
+])
+def test_a_bad_filvtk_jit_is_one_line_and_exit_2(value, absent, says):
+    """FILVTK_JIT is read where the first model is built: a value it does not allow (or numba
+    asked for where it is missing) is exit 2 with one line naming the variable, no traceback."""
+    code = (("import sys; sys.modules['numba'] = None\n" if absent else "")
+            + "import sys; from filvtk.cli import main; sys.exit(main(sys.argv[1:]))\n")
+    proc = subprocess.run([sys.executable, "-c", code, "validate",
+                           str(ROOT / "examples" / "thesis_curve.toml")],
+                          env=dict(os.environ, FILVTK_JIT=value), capture_output=True, text=True)
+    assert proc.returncode == 2
+    assert proc.stderr.strip().splitlines() == [
+        f"filvtk: error: FILVTK_JIT (environment) = {value!r}: {says}"]
