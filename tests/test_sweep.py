@@ -266,16 +266,30 @@ def test_resume_after_the_sweep_was_killed_keeps_finished_points_and_continues_t
         def one_finished_one_halfway():
             finished = sorted(points.glob("*/point.json"))
             return finished and halfway_points() and finished
-        finished = wait_for(one_finished_one_halfway, what="a point halfway")
-        children = psutil.Process(sweep.pid).children(recursive=True)
-        os.kill(sweep.pid, signal.SIGKILL)
+
+        def frozen_with_one_halfway():
+            """The sweep and its workers stopped (SIGSTOP) at a moment when a point has
+            finished and another is halfway (a compiled tiny point takes well under a second:
+            seen running is not enough), or None (resumed: look again)."""
+            procs = [psutil.Process(sweep.pid)]
+            procs += procs[0].children(recursive=True)
+            for proc in procs:
+                with contextlib.suppress(psutil.NoSuchProcess):
+                    proc.suspend()
+            if one_finished_one_halfway():
+                return procs
+            for proc in procs:
+                with contextlib.suppress(psutil.NoSuchProcess):
+                    proc.resume()
+            return None
+        procs = wait_for(frozen_with_one_halfway, what="a point halfway")
+        finished, left = one_finished_one_halfway(), halfway_points()
+        for proc in procs:                      # the sweep and its workers killed at once
+            with contextlib.suppress(psutil.NoSuchProcess):
+                proc.kill()
         sweep.wait(timeout=30)
-        wait_for(lambda: not any(c.is_running() and c.status() != "zombie" for c in children),
+        wait_for(lambda: not any(c.is_running() and c.status() != "zombie" for c in procs[1:]),
                  30, "the workers to end")
-    # a point may still finish while its worker ends (a point takes well under a second):
-    # the one to continue is one the killed sweep left halfway
-    left = halfway_points()
-    assert left, "every point in progress finished before its worker ended"
     halfway = left[0]
     kept = {p.parent.name: p.read_text() for p in finished}
     first_frame = halfway / "centerline" / "centerline_000000.vtp"
