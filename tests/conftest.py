@@ -7,14 +7,34 @@ missing -- except when FILVTK_REQUIRE_INTEGRATION=1 (CI), where any skipped test
 from __future__ import annotations
 
 import ctypes.util
+import json
 import os
 import shutil
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLES = ROOT / "examples"
+
+
+def short_run(example: str, overrides: dict, env: dict, absent: bool = False) -> dict:
+    """``examples/<example>`` with ``overrides`` stepped to its end in a subprocess with
+    ``env`` (``absent``: as where numba is not installed, its import made to fail): the final
+    state ``u`` (pairs of floats), whether numba was imported, and filvtk.jit's backend."""
+    code = (("import sys; sys.modules['numba'] = None\n" if absent else "")
+            + "import json, sys, filvtk\n"
+            "from filvtk.simulation import Simulation\n"
+            f"s = Simulation(filvtk.load_scene(sys.argv[1], overrides={overrides!r}), "
+            "progress=False)\n"
+            "s.advance(s.total_steps)\n"
+            "print(json.dumps({'u': [[z.real, z.imag] for z in s.stepper.u], "
+            "'numba': sys.modules.get('numba') is not None, 'jit': filvtk.jit.backend()}))\n")
+    out = subprocess.run([sys.executable, "-c", code, str(EXAMPLES / example)], env=env,
+                         capture_output=True, text=True, check=True)
+    return json.loads(out.stdout.strip().splitlines()[-1])
 REQUIRED = os.environ.get("FILVTK_REQUIRE_INTEGRATION") == "1"
 HOW = "run 'make test' as root, or: sudo bash scripts/system-deps.sh"
 

@@ -3,7 +3,6 @@ numpy fallback without numba (FILVTK_JIT=numpy, as where numba has no wheel)."""
 
 from __future__ import annotations
 
-import json
 import os
 import subprocess
 import sys
@@ -12,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import short_run
 
 from filvtk import jit
 
@@ -129,19 +129,8 @@ def test_a_copied_model_evaluates_as_the_model(example):
 
 
 def _short_run(env: dict, absent: bool = False) -> dict:
-    """A short thesis_curve run in a subprocess (``absent``: as where numba is not installed,
-    its import made to fail)."""
-    code = (("import sys; sys.modules['numba'] = None\n" if absent else "")
-            + "import json, sys, numpy as np, filvtk\n"
-            "from filvtk.simulation import Simulation\n"
-            "s = Simulation(filvtk.load_scene(sys.argv[1], overrides={'time.end': 0.05, "
-            "'grid.points': 64}), progress=False)\n"
-            "s.advance(s.total_steps)\n"
-            "print(json.dumps({'u': [[z.real, z.imag] for z in s.stepper.u], "
-            "'numba': sys.modules.get('numba') is not None, 'jit': filvtk.jit.backend()}))\n")
-    out = subprocess.run([sys.executable, "-c", code, str(ROOT / "examples" / "thesis_curve.toml")],
-                         env=env, capture_output=True, text=True, check=True)
-    return json.loads(out.stdout.strip().splitlines()[-1])
+    """A short thesis_curve run in a subprocess (:func:`conftest.short_run`)."""
+    return short_run("thesis_curve.toml", {"time.end": 0.05, "grid.points": 64}, env, absent)
 
 
 def test_numpy_fallback_runs_without_numba_and_agrees():

@@ -4,15 +4,13 @@ without numba."""
 
 from __future__ import annotations
 
-import json
 import os
-import subprocess
-import sys
 import warnings
 from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import short_run
 
 from filvtk import jit
 
@@ -103,16 +101,7 @@ def test_compiled_frames_and_points_match_numpy():
 
 
 def _clover_run(env: dict) -> dict:
-    code = ("import json, sys, numpy as np, filvtk\n"
-            "from filvtk.simulation import Simulation\n"
-            "s = Simulation(filvtk.load_scene(sys.argv[1], overrides={'time.end': 0.1, "
-            "'grid.points': 128}), progress=False)\n"
-            "s.advance(s.total_steps)\n"
-            "print(json.dumps({'u': [[z.real, z.imag] for z in s.stepper.u], "
-            "'numba': 'numba' in sys.modules, 'jit': filvtk.jit.backend()}))\n")
-    out = subprocess.run([sys.executable, "-c", code, str(ROOT / "examples" / "clover.toml")],
-                         env=env, capture_output=True, text=True, check=True)
-    return json.loads(out.stdout.strip().splitlines()[-1])
+    return short_run("clover.toml", {"time.end": 0.1, "grid.points": 128}, env)
 
 
 def test_rod_numpy_fallback_runs_without_numba_and_agrees():
