@@ -180,17 +180,19 @@ class Rod:
     # --- the split u_t = f(u) + sigma(u) u -----------------------------------------------------
     def _sigma_psi(self, wbar: float) -> np.ndarray:
         """-(Kb^3 / eta1)(A Kb - C <omega>), Kb = (2pi/L) k + frame twist (cached on <omega>)."""
-        if wbar != self._sigma_wbar and self._fast is not None:
-            self._sigma_cache = self._fast.sigma_psi(wbar)
-            self._sigma_wbar = wbar
-        elif wbar != self._sigma_wbar:
+        if wbar == self._sigma_wbar:
+            return self._sigma_cache
+        if self._fast is not None:
+            sigma = self._fast.sigma_psi(wbar)
+        else:
             kb = self._ks + (wbar - self._turn_twist)
             sigma = kb * kb
             sigma *= kb
             sigma *= (self.C * wbar - self.A * kb) / self.eta1
             if self.grid.n % 2 == 0:
                 sigma[self.grid.n // 2] = -(self.A / self.eta1) * self._k_nyq**4
-            self._sigma_cache, self._sigma_wbar = sigma.astype(complex), wbar
+            sigma = sigma.astype(complex)
+        self._sigma_cache, self._sigma_wbar = sigma, wbar
         return self._sigma_cache
 
     def symbol(self, u: np.ndarray) -> np.ndarray:

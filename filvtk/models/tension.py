@@ -3,6 +3,8 @@ solved by preconditioned conjugate gradients with a warm start extrapolated in t
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from ..jit import Kernel
@@ -64,13 +66,8 @@ class TensionSolver(PlanOwner):
         if t is None or not 0.0 < t - ts[0] <= 1.5 * (ts[0] - ts[1]) \
                 or not all(a > b for a, b in zip(ts[:-1], ts[1:], strict=True)):
             return self.history[0].copy()
-        weights = []
-        for i, ti in enumerate(ts):             # the Lagrange products, left to right
-            w = 1.0
-            for j, tj in enumerate(ts):
-                if j != i:
-                    w *= (t - tj) / (ti - tj)
-            weights.append(w)
+        weights = [math.prod((t - tj) / (ti - tj) for j, tj in enumerate(ts) if j != i)
+                   for i, ti in enumerate(ts)]
         return np.asarray(weights) @ self.history
 
     def solve(self, v: np.ndarray, rhs: np.ndarray, t: float | None = None,
