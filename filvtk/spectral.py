@@ -70,7 +70,8 @@ def _run(kind: str, x: np.ndarray, n: int, dtype: str) -> np.ndarray:
     return plan().copy()
 
 
-def planned(kind: str, shape: tuple, n: int | None = None, private: bool = False):
+def planned(kind: str, shape: tuple, n: int | None = None, private: bool = False,
+            scaled: bool = True):
     """A transform of one fixed input shape for a per-step path: ``(run, source)``.
 
     ``kind`` is ``"fft"``, ``"ifft"``, ``"rfft"`` or ``"irfft"`` (along the last axis; ``n``
@@ -79,7 +80,8 @@ def planned(kind: str, shape: tuple, n: int | None = None, private: bool = False
     holds and returns the result, an array that the next ``run()`` overwrites (pyFFTW: the
     plan's output buffer, no copy).  The plan is the one :func:`fft` and the others use, so the
     results are bitwise theirs.  ``private``: a plan of its own (the same transform), whose
-    buffers no other caller of this shape shares.
+    buffers no other caller of this shape shares.  ``scaled=False``: the inverse transforms
+    without their 1/n (a compiled caller folds it into its own loop; not bitwise then).
     """
     shape = tuple(shape)
     n = shape[-1] if n is None else int(n)
@@ -87,16 +89,19 @@ def planned(kind: str, shape: tuple, n: int | None = None, private: bool = False
     if _BACKEND == "numpy":
         source = np.zeros(shape, dtype=dtype)
         numpy_kind = {"fft": np.fft.fft, "ifft": np.fft.ifft, "rfft": np.fft.rfft}
+        norm = None if scaled else "forward"          # "forward": the inverse unscaled
         if kind == "irfft":
-            return (lambda: np.fft.irfft(source, n=n, axis=-1)), source
+            return (lambda: np.fft.irfft(source, n=n, axis=-1, norm=norm)), source
         transform = numpy_kind[kind]
+        if kind == "ifft":
+            return (lambda: transform(source, axis=-1, norm=norm)), source
         return (lambda: transform(source, axis=-1)), source
     key = (kind, shape, n)
     plan = _PLANS.get(key) if not private else _plan(kind, shape, dtype, n)
     if plan is None:
         plan = _PLANS[key] = _plan(kind, shape, dtype, n)
     out, execute = plan.output_array, plan.execute
-    if kind in ("ifft", "irfft"):                 # what the plan's __call__ does after execute
+    if kind in ("ifft", "irfft") and scaled:      # what the plan's __call__ does after execute
         scaling = 1 / float(plan.N)
 
         def run() -> np.ndarray:

@@ -35,33 +35,51 @@ def _base_rates(frame, c0, theta0, q0, w0, out):
         out[9 + c] = w0 * t + q0.real * u + q0.imag * v
 
 
-def _rates(u, hat, anti, ps, a2, psi, scale, w, il, ifr, f, out):
+def _rates(u, hat, anti, ps, a2, psi, scale, sa, w, il, ifr, f, out):
     """After the antiderivative: the nonlinear term psi (a2 + i (w W - theta)) + W ps into out
-    (W - i theta = scale * anti) and the ODE components of curvature flow's f (uniform gauge):
-    the twist in turns (f[il - 1]), L (f[il]), the base frame and point (f[ifr:ifr + 12])."""
+    (W - i theta = sa * anti, anti unscaled by 1/n: sa = scale / n) and the ODE components of
+    curvature flow's f (uniform gauge): the twist in turns (f[il - 1]), L (f[il]), the base
+    frame and point (f[ifr:ifr + 12])."""
     n = psi.shape[0]
     length = u[il].real
-    wt0, theta0 = scale * anti[0].real, -scale * anti[0].imag
+    wt0, theta0 = sa * anti[0].real, -sa * anti[0].imag
     c0 = ps[0] + complex(wt0, w) * psi[0]
     f[il - 1] = hat[0].imag / n * scale
     f[il] = -length * hat[0].real / n
     _BASE_JIT(u[ifr:ifr + 9], c0, theta0, psi[0], wt0, f[ifr:ifr + 12])
     for j in range(n):
-        wt = scale * anti[j].real
-        theta = -scale * anti[j].imag
+        wt = sa * anti[j].real
+        theta = -sa * anti[j].imag
         out[j] = psi[j] * complex(a2[j], w * wt - theta) + wt * ps[j]
 
 
-def _sources(both, ds, w, ps, a2, out):
-    """ps = ds psi_alpha, a2 = |psi|^2 and out = |psi|^2 + i G, G = Im(conj(psi) psi_s) + w a2."""
-    psi, pa = both[0], both[1]
+def _spectra(coef, k_odd, out):
+    """out[0] = coef, out[1] = i k_odd coef: the spectra of psi and psi_alpha."""
+    for j in range(coef.shape[0]):
+        c = coef[j]
+        out[0, j] = c
+        out[1, j] = complex(-k_odd[j] * c.imag, k_odd[j] * c.real)
+
+
+def _sources(both, inv_n, ds, w, psi, ps, a2, out):
+    """From the unscaled inverse transforms both (2, n) (times inv_n = 1/n): psi, ps = ds
+    psi_alpha, a2 = |psi|^2 and out = |psi|^2 + i G, G = Im(conj(psi) psi_s) + w a2."""
+    dsn = ds * inv_n
     for j in range(psi.shape[0]):
-        p = psi[j]
-        q = ds * pa[j]
+        p = inv_n * both[0, j]
+        q = dsn * both[1, j]
+        psi[j] = p
         ps[j] = q
         m = p.real * p.real + p.imag * p.imag
         a2[j] = m
         out[j] = complex(m, p.real * q.imag - p.imag * q.real + w * m)
+
+
+def _antiderivative_spectrum(hat, inv_k, out):
+    """out = hat * (i inv_k): the spectrum of the antiderivative (inv_k = Im 1/(ik))."""
+    for j in range(hat.shape[0]):
+        h, c = hat[j], inv_k[j]
+        out[j] = complex(-h.imag * c, h.real * c)
 
 
 def _covariant_symbol(k, scale, wbar, out):
@@ -73,7 +91,7 @@ def _covariant_symbol(k, scale, wbar, out):
 
 _BASE, _SOURCES, _SYMBOL = Kernel(_base_rates), Kernel(_sources), Kernel(_covariant_symbol)
 _BASE_JIT = _BASE.get()          # called by _rates (a compiled function calls compiled ones)
-_RATES = Kernel(_rates)
+_RATES, _SPECTRA, _ANTI = Kernel(_rates), Kernel(_spectra), Kernel(_antiderivative_spectrum)
 
 
 def _normal_part(v, frames, out):
@@ -176,12 +194,13 @@ def _vortex_base(frames, c0, q0, out_frames, out_points):
             out_points[3 * f + i] = q0[f].real * u + q0[f].imag * v
 
 
-def _own_plans(**specs) -> dict:
+def _own_plans(scaled: bool = True, **specs) -> dict:
     """name=(kind, shape) -> {name: run, name + "_in": source}: private :func:`planned`
-    transforms (their buffers no other caller shares)."""
+    transforms (their buffers no other caller shares); ``scaled=False``: the inverse ones
+    without their 1/n."""
     out = {}
     for name, (kind, shape) in specs.items():
-        out[name], out[name + "_in"] = planned(kind, shape, private=True)
+        out[name], out[name + "_in"] = planned(kind, shape, private=True, scaled=scaled)
     return out
 
 
@@ -215,9 +234,12 @@ class CurvatureFlowKernels(PlanOwner):
         self.n = n
         self.sources, self.rates = _SOURCES.get(), _RATES.get()
         self.symbol, self.base_rates = _SYMBOL.get(), _BASE.get()
+        self.spectra, self.antiderivative = _SPECTRA.get(), _ANTI.get()
         vars(self).update(self._fresh())
 
     def _fresh(self) -> dict:
-        n = self.n
-        return {**_own_plans(both=("ifft", (2, n)), fft=("fft", (n,)), ifft=("ifft", (n,))),
-                "ps": np.zeros(n, dtype=complex), "a2": np.zeros(n)}
+        n = self.n                       # the inverse transforms unscaled: the kernels take 1/n
+        return {**_own_plans(False, both=("ifft", (2, n)), fft=("fft", (n,)),
+                             ifft=("ifft", (n,))),
+                "ps": np.zeros(n, dtype=complex), "a2": np.zeros(n),
+                "psi": np.zeros(n, dtype=complex)}

@@ -38,6 +38,7 @@ from ..errors import RunEnded, UnstableRun
 from ..parts import Geometry, Model
 from ..schema import Key
 from ..spectral import Grid, fft, ifft
+from ..timesteppers.fused import CovariantSymbol
 from . import _kernels
 from .base import (
     CHECK_EVERY,
@@ -113,6 +114,7 @@ class CurvatureFlow(Model):
         self._psi, self._frame, self._x0 = lay["psi"], lay["frame"], lay["X0"]
         self._d = np.stack([np.ones(n), 1j * g.k_odd])             # value and d/dalpha
         self._inv_ik = g._inv_ik
+        self._k_odd, self._inv_k = g.k_odd, g._inv_ik.imag.copy()
         self._sigma = np.zeros(lay.size, dtype=complex)
         self._f = np.zeros(lay.size, dtype=complex)
         self._fast = None
@@ -120,6 +122,10 @@ class CurvatureFlow(Model):
             self._fast = _kernels.CurvatureFlowKernels(n)
             self._sigma_out = np.zeros(lay.size, dtype=complex)
         self.effects = tuple(effects)
+        #: symbol() is -((2pi/L) k + 2pi m/L)^2 (uniform gauge): the stepper may fuse its solve
+        self.covariant_symbol = (CovariantSymbol(self._psi.start, g.k, np.array([-1.0 + 0j]),
+                                                 self._iL, self._iw.start, turns=True)
+                                 if gauge == "uniform" else None)
 
     def initial_state(self) -> np.ndarray:
         return self.u0.copy()
@@ -185,19 +191,19 @@ class CurvatureFlow(Model):
         return f
 
     def _explicit_compiled(self, u: np.ndarray) -> np.ndarray:
-        """explicit() of the uniform gauge with its pointwise terms compiled (same formulas)."""
-        k = self._fast
+        """explicit() of the uniform gauge with its pointwise terms compiled (same formulas;
+        the inverse transforms unscaled, their 1/n in the kernels)."""
+        k, n = self._fast, self.grid.n
         scale = u[self._iL].real / TWO_PI
         w = u[self._iw.start].real / scale
-        np.multiply(u[self._psi], self._d, out=k.both_in)
-        both = k.both()                                   # psi, psi_alpha
-        k.sources(both, 1.0 / scale, w, k.ps, k.a2, k.fft_in)
+        k.spectra(u[self._psi], self._k_odd, k.both_in)
+        k.sources(k.both(), 1.0 / n, 1.0 / scale, w, k.psi, k.ps, k.a2, k.fft_in)
         hat = k.fft()                                     # of |psi|^2 + i G
+        k.antiderivative(hat, self._inv_k, k.ifft_in)
+        anti = k.ifft()                                   # mean zero: n (W - i theta) / scale
         f = self._f.copy()
-        np.multiply(hat, self._inv_ik, out=k.ifft_in)
-        anti = k.ifft()                                   # mean zero: (W - i theta) / scale
-        k.rates(u, hat, anti, k.ps, k.a2, both[0], scale, w, self._iL, self._frame.start, f,
-                k.fft_in)
+        k.rates(u, hat, anti, k.ps, k.a2, k.psi, scale, scale / n, w, self._iL,
+                self._frame.start, f, k.fft_in)
         f[self._psi] = k.fft()                            # of the nonlinear term
         return f
 

@@ -58,7 +58,8 @@ from ..parts import Geometry, Model
 from ..schema import Key, positive
 from ..spectral import Grid, fft, ifft
 from ..timesteppers import get_scheme, imaginary_axis_unstable_band
-from . import _kernels
+from ..timesteppers.fused import CovariantSymbol
+from . import _closest, _kernels
 from .base import (
     TWO_PI,
     Layout,
@@ -77,6 +78,20 @@ RESOLVED_SEPARATION = 3.0
 #: (the stepping between two checks), the interaction strain s |Gamma| / d^2 would exceed 1/dt
 #: (the explicit, leapfrog limit)
 CHECK_HORIZON = 8
+
+
+def _nearest(xa: np.ndarray, xb: np.ndarray, shifts: list) -> tuple[float, int, int, int]:
+    """(d, i, j, m): the closest pair |xa[i] - (xb[j] + shifts[m])| = d; with numba by blocks
+    (:mod:`~filvtk.models._closest`, the same pair), else by a k-d tree."""
+    closest = _closest.CLOSEST.get()
+    if closest is not None:
+        d, i, j, m = closest(np.ascontiguousarray(xa, dtype=float),
+                             np.ascontiguousarray(xb, dtype=float), np.array(shifts),
+                             _closest.COARSE, _closest.FINE)
+        return float(d), int(i), int(j), int(m)
+    dist, idx = cKDTree(np.concatenate([xb + sh for sh in shifts])).query(xa, k=1)
+    i = int(np.argmin(dist))
+    return float(dist[i]), i, int(idx[i] % len(xb)), int(idx[i] // len(xb))
 
 
 class DispersiveSchemeWarning(UserWarning):
@@ -165,6 +180,10 @@ class VortexFilaments(Model):
         self._fast = None
         if self.effects and _kernels.available():
             self._fast = _kernels.VortexKernels(nf, n)
+        #: symbol() in the covariant form: the stepper may fuse its solve
+        self.covariant_symbol = CovariantSymbol(self._psi.start, g.k,
+                                                -1j * self.local_circulation, self._L.start,
+                                                self._om.start)
         self._d0 = self.min_separation([c.X for c in curves]) if nf > 1 else np.inf
 
     def _pack_initial(self, curves) -> np.ndarray:
@@ -375,12 +394,9 @@ class VortexFilaments(Model):
                 shifts = [np.zeros(3)]
                 if self.shifts[b] is not None:
                     shifts = [-self.shifts[b], shifts[0], self.shifts[b]]
-                Y = np.concatenate([X[b] + sh for sh in shifts])
-                dist, idx = cKDTree(Y).query(X[a], k=1)
-                i = int(np.argmin(dist))
-                if dist[i] < best[0]:
-                    j, m = idx[i] % self.n, idx[i] // self.n
-                    best = (float(dist[i]), a, i, b, int(j), shifts[m])
+                d, i, j, m = _nearest(X[a], X[b], shifts)
+                if d < best[0]:
+                    best = (d, a, i, b, j, shifts[m])
         return best
 
     def _node_velocity(self, kin: _Kinematics, a: int, i: int) -> np.ndarray:

@@ -47,6 +47,9 @@ class Problem(Protocol):
     Optional: ``layout``, an object whose ``slices`` (name -> slice, contiguous, covering u)
     name the blocks of the state (e.g. the curvature spectrum, the length): the variable-step
     schemes measure their local error per block (:mod:`~filvtk.timesteppers.control`).
+    Optional: ``covariant_symbol``, a :class:`~filvtk.timesteppers.fused.CovariantSymbol`
+    saying that ``symbol`` has the curve models' covariant form: with numba the multistep
+    step is then one compiled loop (:mod:`~filvtk.timesteppers.fused`).
     """
 
     def explicit(self, t: float, u: np.ndarray) -> np.ndarray: ...

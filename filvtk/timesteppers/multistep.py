@@ -14,6 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .base import Scheme, register
+from .fused import IMEX_SOLVE
 from .stability import multistep_amplification, multistep_crossings
 from .startup import RadauStart
 from .stepper import Stepper, _readonly
@@ -70,6 +71,23 @@ class MultistepStepper(Stepper):
         self._rows = self._multistep_rows()
         self._a0, self._m_dtc0 = self.scheme.a[0], -self.dt * self.scheme.c[0]
         self._start = RadauStart(self.problem, n) if s > 1 else None
+        self._fused = self._fused_arguments()
+
+    def _fused_arguments(self) -> tuple | None:
+        """(kernel, its constant trailing arguments) of the compiled implicit step
+        (:mod:`~filvtk.timesteppers.fused`) when numba is used and the problem declares a
+        covariant symbol (and no Robert-Asselin filter, which re-evaluates the symbol); else
+        None: the numpy step."""
+        symbol = getattr(self.problem, "covariant_symbol", None)
+        if symbol is None or self.asselin:
+            return None
+        kernel = IMEX_SOLVE.get()
+        if kernel is None:
+            return None
+        return kernel, (self.scheme.steps, float(self._a0), float(self._m_dtc0),
+                        int(symbol.start), np.ascontiguousarray(symbol.k, dtype=float),
+                        np.ascontiguousarray(symbol.coef, dtype=complex), int(symbol.length),
+                        int(symbol.twist), bool(symbol.turns))
 
     def _multistep_rows(self) -> list[np.ndarray]:
         """Per ring phase p (slot of level n): the row w with rhs = w @ [u; f; g] history."""
@@ -96,6 +114,11 @@ class MultistepStepper(Stepper):
         s, n, prob = self.scheme.steps, self.nsteps, self.problem
         p, q = n % s, (n + 1) % s                         # ring slots of levels n and n + 1
         t1 = self.t0 + (n + 1) * self.dt
+        if self._fused is not None:                       # the same step, compiled
+            kernel, args = self._fused
+            kernel(self._rows[p], self._hist, self._rhs, q, *args)
+            self._f[q][...] = prob.explicit(t1, self._u_ro[q])
+            return
         # rhs = -sum a_j u^{n+1-j} + dt sum b_j f^{n+1-j} + dt sum c_j g^{n+1-j} (j >= 1):
         # the real (3s,) row times the (3s, 2n) float view of the complex history
         np.matmul(self._rows[p], self._hist_r, out=self._rhs_r)
