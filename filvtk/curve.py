@@ -24,6 +24,7 @@ from functools import lru_cache
 import numpy as np
 
 from ._frame_loops import FRAMES
+from ._many_frames import ManyFrames
 from .spectral import Grid, irfft, rfft
 
 __all__ = [
@@ -39,6 +40,7 @@ __all__ = [
     "psi_from_frenet",
     "reconstruct",
     "reconstruct_many",
+    "many_frames_work",
 ]
 
 TWO_PI = 2.0 * np.pi
@@ -649,40 +651,32 @@ def _integrate(L, psi, omega, frame0, X0, order):
     return X, frame, R, mean_T
 
 
-def reconstruct_many(lengths, psi, omega, frames0, X0, shifts, order: int = 6
+def reconstruct_many(lengths, psi, omega, frames0, X0, shifts, order: int = 6, work=None
                      ) -> tuple[np.ndarray, np.ndarray]:
     """(X (nf, N, 3), frames (nf, N, 3, 3)) of several filaments, as :func:`reconstruct` gives
-    them, without the closure diagnostics: batched transforms and, with numba, the rotations
-    and their prefix product as one compiled sequential loop (equal to :func:`reconstruct` to
-    rounding: 1e-13 at N = 1024); without numba, :func:`reconstruct` per filament (bitwise).
+    them, without the closure diagnostics: with numba, planned batched transforms and compiled
+    loops, the rotations and their prefix product one sequential loop
+    (:class:`filvtk._many_frames.ManyFrames`; equal to :func:`reconstruct` to rounding: 1e-13
+    at N = 1024); without numba, :func:`reconstruct` per filament (bitwise).
 
     lengths (nf,), psi (nf, N) complex, omega (nf,) uniform twists, frames0 (nf, 3, 3)
-    orthonormal base frames, X0 (nf, 3), shifts: per filament None or the period shift.
+    orthonormal base frames, X0 (nf, 3), shifts: per filament None or the period shift;
+    ``work``: the :func:`many_frames_work` of this nf, N and order, for a caller on a per-step
+    path (made anew when None).
     """
-    kernel = FRAMES.get()
     nf, n = psi.shape
-    if kernel is None:
+    if FRAMES.get() is None:
         recs = [reconstruct(lengths[j], psi[j], omega[j], frames0[j], X0[j], shift=shifts[j],
                             order=order) for j in range(nf)]
         return np.stack([r.X for r in recs]), np.stack([r.frame for r in recs])
+    work = many_frames_work(nf, n, order) if work is None else work
+    moves = np.array([np.zeros(3) if sh is None else _shift_vector(sh) for sh in shifts])
+    return work(lengths, psi, omega, frames0, X0, moves)
+
+
+def many_frames_work(nf: int, n: int, order: int = 6) -> ManyFrames:
+    """The transforms and buffers of :func:`reconstruct_many` (with numba) for nf filaments of
+    n points and a Magnus order."""
     if order not in _MOMENT_WEIGHTS:
         raise ValueError(f"Magnus order must be 4 or 6, got {order!r}")
-    scale = np.asarray(lengths, dtype=float) / TWO_PI
-    generator = np.empty((nf, 3, n))
-    generator[:, 0], generator[:, 1] = psi.real, psi.imag
-    generator[:, 2] = np.asarray(omega, dtype=float)[:, None]
-    generator *= scale[:, None, None]
-    phases = _moment_phases(n, order)
-    moments = irfft(rfft(generator)[None] * phases[:, None, None, :], n)
-    frames = np.empty((nf, n, 3, 3))
-    kernel(moments, np.ascontiguousarray(frames0, dtype=float), frames)
-    grid = cached_grid(n)
-    That = rfft(np.ascontiguousarray(frames[:, :, 0, :].transpose(0, 2, 1)))
-    That *= grid._inv_ikr * scale[:, None, None]
-    F = irfft(That, n)
-    F -= F[..., :1]
-    X = F.transpose(0, 2, 1) + np.asarray(X0, dtype=float)[:, None, :]
-    for j, shift in enumerate(shifts):
-        if shift is not None:
-            X[j] += np.multiply.outer(np.arange(n) / n, _shift_vector(shift))
-    return X, frames
+    return ManyFrames(nf, n, _moment_phases(n, order), cached_grid(n)._inv_ikr.imag)

@@ -52,7 +52,13 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from .. import guards
-from ..curve import curve_frame, reconstruct, reconstruct_many, uniform_twist_gauge
+from ..curve import (
+    curve_frame,
+    many_frames_work,
+    reconstruct,
+    reconstruct_many,
+    uniform_twist_gauge,
+)
 from ..errors import RunEnded, UnstableRun
 from ..parts import Geometry, Model
 from ..schema import Key, positive
@@ -178,8 +184,10 @@ class VortexFilaments(Model):
         self._last: tuple | None = None
         self._separation: tuple | None = None      # (kinematics, minimum separation) of check
         self._fast = None
+        self._frames_work = None
         if self.effects and _kernels.available():
             self._fast = _kernels.VortexKernels(nf, n)
+            self._frames_work = many_frames_work(nf, n)
         #: symbol() in the covariant form: the stepper may fuse its solve
         self.covariant_symbol = CovariantSymbol(self._psi.start, g.k,
                                                 -1j * self.local_circulation, self._L.start,
@@ -226,7 +234,7 @@ class VortexFilaments(Model):
         else:
             base = np.empty((self.nf, 3, 3))
             orthonormal(u[self._frame].reshape(self.nf, 9), base)
-        return reconstruct_many(length, psi, w, base, x0, self.shifts)
+        return reconstruct_many(length, psi, w, base, x0, self.shifts, work=self._frames_work)
 
     # --- the split u_t = f(u) + sigma(u) u ---------------------------------------------------
     def symbol(self, t: float, u: np.ndarray) -> np.ndarray:
