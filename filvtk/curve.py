@@ -651,8 +651,8 @@ def _integrate(L, psi, omega, frame0, X0, order):
     return X, frame, R, mean_T
 
 
-def reconstruct_many(lengths, psi, omega, frames0, X0, shifts, order: int = 6, work=None
-                     ) -> tuple[np.ndarray, np.ndarray]:
+def reconstruct_many(lengths, psi, omega, frames0, X0, shifts, order: int = 6, work=None,
+                     spectrum=None) -> tuple[np.ndarray, np.ndarray]:
     """(X (nf, N, 3), frames (nf, N, 3, 3)) of several filaments, as :func:`reconstruct` gives
     them, without the closure diagnostics: with numba, planned batched transforms and compiled
     loops, the rotations and their prefix product one sequential loop
@@ -662,7 +662,8 @@ def reconstruct_many(lengths, psi, omega, frames0, X0, shifts, order: int = 6, w
     lengths (nf,), psi (nf, N) complex, omega (nf,) uniform twists, frames0 (nf, 3, 3)
     orthonormal base frames, X0 (nf, 3), shifts: per filament None or the period shift;
     ``work``: the :func:`many_frames_work` of this nf, N and order, for a caller on a per-step
-    path (made anew when None).
+    path (made anew when None); ``spectrum``: fft(psi) where the caller has it (with numba the
+    moments are taken from it).
     """
     nf, n = psi.shape
     if FRAMES.get() is None:
@@ -671,7 +672,8 @@ def reconstruct_many(lengths, psi, omega, frames0, X0, shifts, order: int = 6, w
         return np.stack([r.X for r in recs]), np.stack([r.frame for r in recs])
     work = many_frames_work(nf, n, order) if work is None else work
     moves = np.array([np.zeros(3) if sh is None else _shift_vector(sh) for sh in shifts])
-    return work(lengths, psi, omega, frames0, X0, moves)
+    spectrum = np.fft.fft(psi, axis=-1) if spectrum is None else spectrum
+    return work(lengths, spectrum, omega, frames0, X0, moves)
 
 
 def many_frames_work(nf: int, n: int, order: int = 6) -> ManyFrames:

@@ -14,7 +14,8 @@ from .. import jit
 from ..jit import Kernel
 from ..spectral import PlanOwner, planned
 
-__all__ = ["available", "CurvatureFlowKernels", "VortexKernels", "NORMAL_PART", "ORTHONORMAL"]
+__all__ = ["available", "CurvatureFlowKernels", "VortexKernels", "NORMAL_PART", "ORTHONORMAL",
+           "BINORMAL"]
 
 
 def available() -> bool:
@@ -54,11 +55,13 @@ def _rates(u, hat, anti, ps, a2, psi, scale, sa, w, il, ifr, f, out):
 
 
 def _spectra(coef, k_odd, out):
-    """out[0] = coef, out[1] = i k_odd coef: the spectra of psi and psi_alpha."""
+    """out[0] = coef, out[1] = i k_odd coef: the spectra of psi and psi_alpha (coef (m,), the
+    blocks of n = len(k_odd) coefficients of m / n filaments; out (2, m))."""
+    n = k_odd.shape[0]
     for j in range(coef.shape[0]):
-        c = coef[j]
+        c, k = coef[j], k_odd[j % n]
         out[0, j] = c
-        out[1, j] = complex(-k_odd[j] * c.imag, k_odd[j] * c.real)
+        out[1, j] = complex(-k * c.imag, k * c.real)
 
 
 def _sources(both, inv_n, ds, w, psi, ps, a2, out):
@@ -124,7 +127,17 @@ def _orthonormal(frames, out):
         out[f, 2, 2] = t0 * u1 - t1 * u0
 
 
+def _binormal(psi, frames, out):
+    """out = kappa B = kappa1 V - kappa2 U per point: psi (nf, N), frames (nf, N, 3, 3)."""
+    for j in range(psi.shape[0]):
+        for i in range(psi.shape[1]):
+            k1, k2 = psi[j, i].real, psi[j, i].imag
+            for c in range(3):
+                out[j, i, c] = k1 * frames[j, i, 2, c] - k2 * frames[j, i, 1, c]
+
+
 NORMAL_PART, ORTHONORMAL = Kernel(_normal_part), Kernel(_orthonormal)
+BINORMAL = Kernel(_binormal)
 
 
 # --- vortex filaments (VortexFilaments.kinematics and explicit with an interaction) ----------
@@ -213,6 +226,7 @@ class VortexKernels(PlanOwner):
         self.derivative, self.terms = _DERIVATIVE.get(), _TERMS.get()
         self.rates, self.dispersion, self.base = _RATES_V.get(), _DISPERSION.get(), _VBASE.get()
         self.normal_part, self.orthonormal = NORMAL_PART.get(), ORTHONORMAL.get()
+        self.spectra, self.binormal = _SPECTRA.get(), BINORMAL.get()
         vars(self).update(self._fresh())
 
     def _fresh(self) -> dict:

@@ -234,7 +234,8 @@ class VortexFilaments(Model):
         else:
             base = np.empty((self.nf, 3, 3))
             orthonormal(u[self._frame].reshape(self.nf, 9), base)
-        return reconstruct_many(length, psi, w, base, x0, self.shifts, work=self._frames_work)
+        return reconstruct_many(length, psi, w, base, x0, self.shifts, work=self._frames_work,
+                                spectrum=u[self._psi].reshape(self.nf, self.n))
 
     # --- the split u_t = f(u) + sigma(u) u ---------------------------------------------------
     def symbol(self, t: float, u: np.ndarray) -> np.ndarray:
@@ -281,9 +282,9 @@ class VortexFilaments(Model):
         """kinematics() with an interaction, its pointwise terms compiled (same formulas); the
         explicit rate's spectrum ``kin.fpsi`` and the grid sums of rho and G come with it."""
         k = self._fast
-        length, phat, w, _, _ = self.unpack(u)
+        length, _, w, _, _ = self.unpack(u)
         scale = TWO_PI / length
-        np.multiply(phat[None], self._d[:, None, :], out=k.both_in)
+        k.spectra(u[self._psi], self.grid.k_odd, k.both_in.reshape(2, -1))
         both = k.both()
         psi = both[0].copy()
         X, frames = self._geometry(u, psi)
@@ -315,7 +316,12 @@ class VortexFilaments(Model):
     def _normal_interaction(self, X, frames, psi, length) -> np.ndarray:
         """v_perp = v.U + i v.V of the effects' explicit velocity v (summed), (nf, N)."""
         T, U, V = frames[:, :, 0], frames[:, :, 1], frames[:, :, 2]
-        kappa_b = psi.real[..., None] * V - psi.imag[..., None] * U
+        binormal = _kernels.BINORMAL.get()
+        if binormal is None:
+            kappa_b = psi.real[..., None] * V - psi.imag[..., None] * U
+        else:
+            kappa_b = np.empty(X.shape)
+            binormal(psi, frames, kappa_b)
         geometry = Geometry(X, T, length, kappa_b)
         v = None
         for effect in self.effects:
