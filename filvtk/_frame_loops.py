@@ -1,9 +1,9 @@
 """The frames of closed curves as one sequential compiled loop (numba, :mod:`filvtk.jit`).
 
-:func:`filvtk.curve.frames_and_points` (``compiled=True``, the rod) and
-:func:`filvtk.curve.reconstruct_many` (the vortex model) call :data:`FRAMES` when numba is
-installed and keep the numpy code (the odd-even scan of batched products) otherwise.  Imports
-only numpy.
+:func:`filvtk.curve.frames_and_points` (``compiled=True``, the rod) calls :data:`FRAMES` when
+numba is installed and keeps the numpy code (the odd-even scan of batched products) otherwise;
+:func:`filvtk.curve.reconstruct_many` (the vortex model) has its own two-pass form of the same
+loop (:mod:`filvtk._many_frames`).  Imports only numpy.
 """
 
 from __future__ import annotations

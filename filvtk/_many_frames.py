@@ -5,8 +5,8 @@ loops between them (numba, :mod:`filvtk.jit`), no numpy temporaries.
 The same steps as the numpy code of :func:`filvtk.curve.reconstruct`: the Magnus moments of
 each cell by spectral shifts (from the spectrum of psi, one inverse complex FFT of its products
 with the phase factors: the real and imaginary parts of psi at once; a constant omega's moments
-in closed form), the rotations and their prefix product
-(:func:`filvtk._frame_loops.frames_loops`), X = X0 + the antiderivative of T (one real FFT and
+in closed form), the rotations (a vectorized loop: :func:`_cell_rotations`) and their prefix
+product (:func:`_frame_products`), X = X0 + the antiderivative of T (one real FFT and
 one inverse) and the period shift.  Equal to the numpy code to rounding, not bitwise.
 Imports only numpy.
 """
@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._frame_loops import FRAMES
 from .jit import Kernel
 from .spectral import PlanOwner, planned
 
@@ -45,6 +44,82 @@ def _moments(complex_moments, omega_moments, scale, omega, out):
                 out[p, f, 0, j] = z.real * s
                 out[p, f, 1, j] = z.imag * s
                 out[p, f, 2, j] = w
+
+
+def _cell_rotations(moments, q):
+    """The rotation of every cell as a unit quaternion q[0:4] (nf, N) from its Magnus moments
+    (p, nf, 3, N) (order 4: p = 2, order 6: p = 3), as :func:`filvtk._frame_loops.frames_loops`
+    computes it but for cos(t/2), sin(t/2)/t by their Taylor series in (t/2)^2 (exact to
+    rounding for t < 1/2; q[4] = (t/2)^2 and q[5:8] = the exponent for the cells beyond, which
+    :func:`_frame_products` takes by trigonometry) and constants multiplied, not divided: a
+    loop without calls, vectorized (``q`` (8, nf, N))."""
+    p, nf, n = moments.shape[0], moments.shape[1], moments.shape[3]
+    for f in range(nf):
+        for j in range(n):
+            a10, a11, a12 = moments[0, f, 0, j], moments[0, f, 1, j], moments[0, f, 2, j]
+            a20, a21, a22 = moments[1, f, 0, j], moments[1, f, 1, j], moments[1, f, 2, j]
+            if p == 2:                      # Omega = a1 - [a1, a2] / 12, [x, y] = -(x cross y)
+                w0 = a10 - (a12 * a21 - a11 * a22) * (1.0 / 12.0)
+                w1 = a11 - (a10 * a22 - a12 * a20) * (1.0 / 12.0)
+                w2 = a12 - (a11 * a20 - a10 * a21) * (1.0 / 12.0)
+            else:
+                a30, a31, a32 = moments[2, f, 0, j], moments[2, f, 1, j], moments[2, f, 2, j]
+                c10, c11, c12 = a12 * a21 - a11 * a22, a10 * a22 - a12 * a20, a11 * a20 - a10 * a21
+                y0, y1, y2 = 2.0 * a30 + c10, 2.0 * a31 + c11, 2.0 * a32 + c12
+                c20 = (a12 * y1 - a11 * y2) * (-1.0 / 60.0)
+                c21 = (a10 * y2 - a12 * y0) * (-1.0 / 60.0)
+                c22 = (a11 * y0 - a10 * y1) * (-1.0 / 60.0)
+                x0, x1, x2 = c10 - 20.0 * a10 - a30, c11 - 20.0 * a11 - a31, c12 - 20.0 * a12 - a32
+                y0, y1, y2 = a20 + c20, a21 + c21, a22 + c22
+                w0 = a10 + a30 * (1.0 / 12.0) + (x2 * y1 - x1 * y2) * (1.0 / 240.0)
+                w1 = a11 + a31 * (1.0 / 12.0) + (x0 * y2 - x2 * y0) * (1.0 / 240.0)
+                w2 = a12 + a32 * (1.0 / 12.0) + (x1 * y0 - x0 * y1) * (1.0 / 240.0)
+            y = 0.25 * (w0 * w0 + w1 * w1 + w2 * w2)
+            c = 1.0 - y * (1 / 2 - y * (1 / 24 - y * (1 / 720 - y * (1 / 40320 - y * (
+                1 / 3628800 - y * (1 / 479001600))))))                       # cos(t / 2)
+            s = 0.5 - y * (1 / 12 - y * (1 / 240 - y * (1 / 10080 - y * (1 / 725760 - y * (
+                1 / 79833600 - y * (1 / 12454041600))))))                    # sin(t / 2) / t
+            q[0, f, j], q[1, f, j], q[2, f, j], q[3, f, j] = c, -w2 * s, w1 * s, -w0 * s
+            q[4, f, j], q[5, f, j], q[6, f, j], q[7, f, j] = y, w0, w1, w2
+
+
+def _frame_products(q, frames0, out):
+    """out[f, j] = R_{j-1} ... R_0 frames0[f] (nf, N, 3, 3), R_j the rotation (Rodrigues) of
+    the quaternion q[0:4, f, j] (by sin and cos of the exponent q[5:8] where the angle t exceeds
+    1/2): the sequential prefix product, the frame carried in registers."""
+    nf, n = q.shape[1], q.shape[2]
+    for f in range(nf):
+        g00, g01, g02 = frames0[f, 0, 0], frames0[f, 0, 1], frames0[f, 0, 2]
+        g10, g11, g12 = frames0[f, 1, 0], frames0[f, 1, 1], frames0[f, 1, 2]
+        g20, g21, g22 = frames0[f, 2, 0], frames0[f, 2, 1], frames0[f, 2, 2]
+        for j in range(n):
+            o = out[f, j]
+            o[0, 0], o[0, 1], o[0, 2] = g00, g01, g02
+            o[1, 0], o[1, 1], o[1, 2] = g10, g11, g12
+            o[2, 0], o[2, 1], o[2, 2] = g20, g21, g22
+            if j == n - 1:
+                break
+            q0, q1, q2, q3 = q[0, f, j], q[1, f, j], q[2, f, j], q[3, f, j]
+            if q[4, f, j] >= 0.0625:
+                t = np.sqrt(4.0 * q[4, f, j]) + 1e-300
+                sn = np.sin(0.5 * t) / t
+                q0, q1 = np.cos(0.5 * t), -q[7, f, j] * sn
+                q2, q3 = q[6, f, j] * sn, -q[5, f, j] * sn
+            r00 = q0 * q0 + q1 * q1 - q2 * q2 - q3 * q3
+            r01 = 2.0 * (q1 * q2 - q0 * q3)
+            r02 = 2.0 * (q1 * q3 + q0 * q2)
+            r10 = 2.0 * (q1 * q2 + q0 * q3)
+            r11 = q0 * q0 - q1 * q1 + q2 * q2 - q3 * q3
+            r12 = 2.0 * (q2 * q3 - q0 * q1)
+            r20 = 2.0 * (q1 * q3 - q0 * q2)
+            r21 = 2.0 * (q2 * q3 + q0 * q1)
+            r22 = q0 * q0 - q1 * q1 - q2 * q2 + q3 * q3
+            g00, g10, g20 = (r00 * g00 + r01 * g10 + r02 * g20, r10 * g00 + r11 * g10 + r12 * g20,
+                             r20 * g00 + r21 * g10 + r22 * g20)
+            g01, g11, g21 = (r00 * g01 + r01 * g11 + r02 * g21, r10 * g01 + r11 * g11 + r12 * g21,
+                             r20 * g01 + r21 * g11 + r22 * g21)
+            g02, g12, g22 = (r00 * g02 + r01 * g12 + r02 * g22, r10 * g02 + r11 * g12 + r12 * g22,
+                             r20 * g02 + r21 * g12 + r22 * g22)
 
 
 def _tangents(frames, out):
@@ -77,7 +152,8 @@ def _points(F, X0, shifts, out):
 
 _KERNELS = {name: Kernel(fn) for name, fn in (
     ("moment_spectra", _moment_spectra), ("moments", _moments), ("tangents", _tangents),
-    ("antiderivative", _antiderivative), ("points", _points))}
+    ("antiderivative", _antiderivative), ("points", _points),
+    ("rotations", _cell_rotations), ("products", _frame_products))}
 
 
 class ManyFrames(PlanOwner):
@@ -101,13 +177,12 @@ class ManyFrames(PlanOwner):
         self.constant = phases[:, 0].real.copy()                # the moments of f = 1
         self.inv_k = np.ascontiguousarray(inv_k, dtype=float)
         self.kernels = {name: kernel.get() for name, kernel in _KERNELS.items()}
-        self.frames = FRAMES.get()
         vars(self).update(self._fresh())
 
     def _fresh(self) -> dict:
         nf, n = self.shape
         m, p = n // 2 + 1, self.phases.shape[0]
-        out = {"moments": np.empty((p, nf, 3, n))}
+        out = {"moments": np.empty((p, nf, 3, n)), "quaternions": np.empty((8, nf, n))}
         for name, kind, shape in (("mom", "ifft", (p, nf, n)), ("tan", "rfft", (nf, 3, n)),
                                   ("anti", "irfft", (nf, 3, m))):
             out[name], out[name + "_in"] = planned(kind, shape, n, private=True, scaled=False)
@@ -125,7 +200,8 @@ class ManyFrames(PlanOwner):
         k["moments"](self.mom(), self.constant, scale, np.asarray(omega, dtype=float),
                      self.moments)
         frames = np.empty((nf, n, 3, 3))
-        self.frames(self.moments, np.ascontiguousarray(frames0, dtype=float), frames)
+        k["rotations"](self.moments, self.quaternions)
+        k["products"](self.quaternions, np.ascontiguousarray(frames0, dtype=float), frames)
         k["tangents"](frames, self.tan_in)
         k["antiderivative"](self.tan(), self.inv_k, scale / n, self.anti_in)
         X = np.empty((nf, n, 3))
