@@ -32,38 +32,33 @@ def _moment_spectra(spectrum, phases, out):
                 out[p, f, j] = spectrum[f, j] * phases[p, j]
 
 
-def _moments(complex_moments, omega_moments, scale, omega, out):
-    """out (p, nf, 3, n): the moments of the generator scale_f (Re psi, Im psi, omega_f), from
-    those of psi (p, nf, n) and of a constant 1 (p,)."""
-    for p in range(complex_moments.shape[0]):
-        for f in range(complex_moments.shape[1]):
-            s = scale[f]
-            w = omega[f] * s * omega_moments[p]
-            for j in range(complex_moments.shape[2]):
-                z = complex_moments[p, f, j]
-                out[p, f, 0, j] = z.real * s
-                out[p, f, 1, j] = z.imag * s
-                out[p, f, 2, j] = w
+def _cell_rotations(moments, constant, scale, omega, q):
+    """The rotation of every cell as a unit quaternion q[0:4] (nf, N) from its Magnus moments,
+    as :func:`filvtk._frame_loops.frames_loops` computes it but for cos(t/2), sin(t/2)/t by
+    their Taylor series in (t/2)^2 (exact to rounding for t < 1/2; q[4] = (t/2)^2 and q[5:8] =
+    the exponent for the cells beyond, which :func:`_frame_products` takes by trigonometry) and
+    constants multiplied, not divided: a loop without calls, vectorized (``q`` (8, nf, N)).
 
-
-def _cell_rotations(moments, q):
-    """The rotation of every cell as a unit quaternion q[0:4] (nf, N) from its Magnus moments
-    (p, nf, 3, N) (order 4: p = 2, order 6: p = 3), as :func:`filvtk._frame_loops.frames_loops`
-    computes it but for cos(t/2), sin(t/2)/t by their Taylor series in (t/2)^2 (exact to
-    rounding for t < 1/2; q[4] = (t/2)^2 and q[5:8] = the exponent for the cells beyond, which
-    :func:`_frame_products` takes by trigonometry) and constants multiplied, not divided: a
-    loop without calls, vectorized (``q`` (8, nf, N))."""
-    p, nf, n = moments.shape[0], moments.shape[1], moments.shape[3]
+    The moments of the generator scale_f (Re psi, Im psi, omega_f): from those of psi,
+    ``moments`` (p, nf, N) complex (order 4: p = 2, order 6: p = 3), and of a constant 1,
+    ``constant`` (p,).
+    """
+    p, nf, n = moments.shape[0], moments.shape[1], moments.shape[2]
     for f in range(nf):
+        s = scale[f]
+        b0, b1 = s * omega[f] * constant[0], s * omega[f] * constant[1]
+        b2 = s * omega[f] * constant[p - 1]
         for j in range(n):
-            a10, a11, a12 = moments[0, f, 0, j], moments[0, f, 1, j], moments[0, f, 2, j]
-            a20, a21, a22 = moments[1, f, 0, j], moments[1, f, 1, j], moments[1, f, 2, j]
+            z1, z2 = moments[0, f, j], moments[1, f, j]
+            a10, a11, a12 = z1.real * s, z1.imag * s, b0
+            a20, a21, a22 = z2.real * s, z2.imag * s, b1
             if p == 2:                      # Omega = a1 - [a1, a2] / 12, [x, y] = -(x cross y)
                 w0 = a10 - (a12 * a21 - a11 * a22) * (1.0 / 12.0)
                 w1 = a11 - (a10 * a22 - a12 * a20) * (1.0 / 12.0)
                 w2 = a12 - (a11 * a20 - a10 * a21) * (1.0 / 12.0)
             else:
-                a30, a31, a32 = moments[2, f, 0, j], moments[2, f, 1, j], moments[2, f, 2, j]
+                z3 = moments[p - 1, f, j]
+                a30, a31, a32 = z3.real * s, z3.imag * s, b2
                 c10, c11, c12 = a12 * a21 - a11 * a22, a10 * a22 - a12 * a20, a11 * a20 - a10 * a21
                 y0, y1, y2 = 2.0 * a30 + c10, 2.0 * a31 + c11, 2.0 * a32 + c12
                 c20 = (a12 * y1 - a11 * y2) * (-1.0 / 60.0)
@@ -77,16 +72,17 @@ def _cell_rotations(moments, q):
             y = 0.25 * (w0 * w0 + w1 * w1 + w2 * w2)
             c = 1.0 - y * (1 / 2 - y * (1 / 24 - y * (1 / 720 - y * (1 / 40320 - y * (
                 1 / 3628800 - y * (1 / 479001600))))))                       # cos(t / 2)
-            s = 0.5 - y * (1 / 12 - y * (1 / 240 - y * (1 / 10080 - y * (1 / 725760 - y * (
+            sn = 0.5 - y * (1 / 12 - y * (1 / 240 - y * (1 / 10080 - y * (1 / 725760 - y * (
                 1 / 79833600 - y * (1 / 12454041600))))))                    # sin(t / 2) / t
-            q[0, f, j], q[1, f, j], q[2, f, j], q[3, f, j] = c, -w2 * s, w1 * s, -w0 * s
+            q[0, f, j], q[1, f, j], q[2, f, j], q[3, f, j] = c, -w2 * sn, w1 * sn, -w0 * sn
             q[4, f, j], q[5, f, j], q[6, f, j], q[7, f, j] = y, w0, w1, w2
 
 
-def _frame_products(q, frames0, out):
+def _frame_products(q, frames0, out, tangents):
     """out[f, j] = R_{j-1} ... R_0 frames0[f] (nf, N, 3, 3), R_j the rotation (Rodrigues) of
     the quaternion q[0:4, f, j] (by sin and cos of the exponent q[5:8] where the angle t exceeds
-    1/2): the sequential prefix product, the frame carried in registers."""
+    1/2): the sequential prefix product, the frame carried in registers; ``tangents`` (nf, 3,
+    N) the rows T, component first."""
     nf, n = q.shape[1], q.shape[2]
     for f in range(nf):
         g00, g01, g02 = frames0[f, 0, 0], frames0[f, 0, 1], frames0[f, 0, 2]
@@ -97,6 +93,7 @@ def _frame_products(q, frames0, out):
             o[0, 0], o[0, 1], o[0, 2] = g00, g01, g02
             o[1, 0], o[1, 1], o[1, 2] = g10, g11, g12
             o[2, 0], o[2, 1], o[2, 2] = g20, g21, g22
+            tangents[f, 0, j], tangents[f, 1, j], tangents[f, 2, j] = g00, g01, g02
             if j == n - 1:
                 break
             q0, q1, q2, q3 = q[0, f, j], q[1, f, j], q[2, f, j], q[3, f, j]
@@ -122,14 +119,6 @@ def _frame_products(q, frames0, out):
                              r20 * g02 + r21 * g12 + r22 * g22)
 
 
-def _tangents(frames, out):
-    """out (nf, 3, n) = the tangents frames[f, j, 0] (nf, n, 3, 3), component first."""
-    for f in range(frames.shape[0]):
-        for c in range(3):
-            for j in range(frames.shape[1]):
-                out[f, c, j] = frames[f, j, 0, c]
-
-
 def _antiderivative(hat, inv_k, scale, out):
     """out = hat i inv_k scale_f: the spectrum of scale_f times the antiderivative
     (inv_k = Im 1/(ik), zero at k = 0 and Nyquist)."""
@@ -151,8 +140,7 @@ def _points(F, X0, shifts, out):
 
 
 _KERNELS = {name: Kernel(fn) for name, fn in (
-    ("moment_spectra", _moment_spectra), ("moments", _moments), ("tangents", _tangents),
-    ("antiderivative", _antiderivative), ("points", _points),
+    ("moment_spectra", _moment_spectra), ("antiderivative", _antiderivative), ("points", _points),
     ("rotations", _cell_rotations), ("products", _frame_products))}
 
 
@@ -182,7 +170,7 @@ class ManyFrames(PlanOwner):
     def _fresh(self) -> dict:
         nf, n = self.shape
         m, p = n // 2 + 1, self.phases.shape[0]
-        out = {"moments": np.empty((p, nf, 3, n)), "quaternions": np.empty((8, nf, n))}
+        out = {"quaternions": np.empty((8, nf, n))}
         for name, kind, shape in (("mom", "ifft", (p, nf, n)), ("tan", "rfft", (nf, 3, n)),
                                   ("anti", "irfft", (nf, 3, m))):
             out[name], out[name + "_in"] = planned(kind, shape, n, private=True, scaled=False)
@@ -197,12 +185,11 @@ class ManyFrames(PlanOwner):
         nf, n = self.shape
         scale = np.asarray(lengths, dtype=float) / TWO_PI
         k["moment_spectra"](spectrum, self.phases, self.mom_in)
-        k["moments"](self.mom(), self.constant, scale, np.asarray(omega, dtype=float),
-                     self.moments)
+        k["rotations"](self.mom(), self.constant, scale, np.asarray(omega, dtype=float),
+                       self.quaternions)
         frames = np.empty((nf, n, 3, 3))
-        k["rotations"](self.moments, self.quaternions)
-        k["products"](self.quaternions, np.ascontiguousarray(frames0, dtype=float), frames)
-        k["tangents"](frames, self.tan_in)
+        k["products"](self.quaternions, np.ascontiguousarray(frames0, dtype=float), frames,
+                      self.tan_in)
         k["antiderivative"](self.tan(), self.inv_k, scale / n, self.anti_in)
         X = np.empty((nf, n, 3))
         k["points"](self.anti(), np.ascontiguousarray(X0, dtype=float), shifts, X)
