@@ -141,22 +141,26 @@ BINORMAL = Kernel(_binormal)
 
 
 # --- vortex filaments (VortexFilaments.kinematics and explicit with an interaction) ----------
-def _derivative(vhat, scale, k, w, out):
-    """out = vhat i (scale k + w): the spectrum of (d_s + i w) v_perp (k: odd wavenumbers)."""
+def _derivative(vhat, scale, k, w, inv_n, out):
+    """out = vhat i (scale k + w) inv_n: the spectrum of (d_s + i w) v_perp (k: odd
+    wavenumbers) for an unscaled inverse transform (inv_n = 1/n)."""
     for f in range(vhat.shape[0]):
         for j in range(vhat.shape[1]):
-            out[f, j] = vhat[f, j] * (1j * (scale[f] * k[j] + w[f]))
+            out[f, j] = vhat[f, j] * (1j * (scale[f] * k[j] + w[f])) * inv_n
 
 
-def _vortex_terms(both, dv, vp, scale, w, gamma, psi_s, q, cq, rho, sums, field):
+def _vortex_terms(both, inv_n, dv, vp, scale, w, gamma, psi_s, q, cq, rho, sums, field):
     """psi_s, q = i Gamma psi + v_perp, cq = (d_s + i w) q, rho = Re(conj(psi) v_perp) and
-    field = rho + i G, G = Im(conj(psi) cq); sums (nf, 2) of rho and G over the grid."""
+    field = rho + i G, G = Im(conj(psi) cq); sums (nf, 2) of rho and G over the grid; both =
+    n (psi, psi_alpha) (unscaled inverse transforms, inv_n = 1/n).  field may be vp (each
+    value read before it is written)."""
     for f in range(both.shape[1]):
         s_rho = 0.0
         s_g = 0.0
+        sn = scale[f] * inv_n
         for j in range(both.shape[2]):
-            p = both[0, f, j]
-            ps = scale[f] * both[1, f, j]
+            p = both[0, f, j] * inv_n
+            ps = sn * both[1, f, j]
             psi_s[f, j] = ps
             c = 1j * gamma[f] * (ps + 1j * w[f] * p) + dv[f, j]
             cq[f, j] = c
@@ -230,8 +234,8 @@ class VortexKernels(PlanOwner):
         vars(self).update(self._fresh())
 
     def _fresh(self) -> dict:
-        nf, n = self.shape
-        return {**_own_plans(both=("ifft", (2, nf, n)), fft=("fft", (nf, n)),
+        nf, n = self.shape                # the inverse transforms unscaled: the kernels take 1/n
+        return {**_own_plans(False, both=("ifft", (2, nf, n)), fft=("fft", (nf, n)),
                              ifft=("ifft", (nf, n))), "sums": np.zeros((nf, 2))}
 
 

@@ -285,22 +285,23 @@ class VortexFilaments(Model):
         length, _, w, _, _ = self.unpack(u)
         scale = TWO_PI / length
         k.spectra(u[self._psi], self.grid.k_odd, k.both_in.reshape(2, -1))
-        both = k.both()
-        psi = both[0].copy()
+        both = k.both()                                   # unscaled: n (psi, psi_alpha)
+        inv_n = 1.0 / self.n
+        psi = both[0] * inv_n
         X, frames = self._geometry(u, psi)
-        vp = self._normal_interaction(X, frames, psi, length)
-        k.fft_in[...] = vp
+        vp = self._normal_interaction(X, frames, psi, length, out=k.fft_in)
         vhat = k.fft().copy()
-        k.derivative(vhat, scale, self.grid.k_odd, w, k.ifft_in)
+        k.derivative(vhat, scale, self.grid.k_odd, w, inv_n, k.ifft_in)
         dv = k.ifft()                                             # (d_s + i w) v_perp
         shape = psi.shape
         psi_s, q, cq, c = (np.empty(shape, dtype=complex) for _ in range(4))
         rho, g_field, w_tan, theta = np.empty(shape), k.fft_in, np.empty(shape), np.empty(shape)
-        k.terms(both, dv, vp, scale, w, self.local_circulation, psi_s, q, cq, rho, k.sums,
+        k.terms(both, inv_n, dv, vp, scale, w, self.local_circulation, psi_s, q, cq, rho, k.sums,
                 g_field)
         np.multiply(k.fft(), self.grid._inv_ik, out=k.ifft_in)   # of rho + i G
-        anti = k.ifft()
-        k.rates(anti, psi, psi_s, cq, rho, length / TWO_PI, w, c, w_tan, theta, k.fft_in)
+        anti = k.ifft()                                           # unscaled
+        k.rates(anti, psi, psi_s, cq, rho, length / (TWO_PI * self.n), w, c, w_tan, theta,
+                k.fft_in)
         fpsi = np.empty(shape, dtype=complex)
         k.dispersion(k.fft(), vhat, scale, self.grid.k, w, fpsi)
         kin = _Kinematics(psi, psi_s, q, w_tan, c, theta, rho, None, vhat, X, frames)
@@ -313,8 +314,9 @@ class VortexFilaments(Model):
         last = self._last
         return last[1] if last is not None and np.array_equal(last[0], u) else self.kinematics(u)
 
-    def _normal_interaction(self, X, frames, psi, length) -> np.ndarray:
-        """v_perp = v.U + i v.V of the effects' explicit velocity v (summed), (nf, N)."""
+    def _normal_interaction(self, X, frames, psi, length, out=None) -> np.ndarray:
+        """v_perp = v.U + i v.V of the effects' explicit velocity v (summed), (nf, N) (with
+        numba into ``out`` when given)."""
         T, U, V = frames[:, :, 0], frames[:, :, 1], frames[:, :, 2]
         binormal = _kernels.BINORMAL.get()
         if binormal is None:
@@ -332,7 +334,7 @@ class VortexFilaments(Model):
             v = np.zeros_like(X)
         normal_part = _kernels.NORMAL_PART.get()
         if normal_part is not None:
-            out = np.empty(v.shape[:2], dtype=complex)
+            out = np.empty(v.shape[:2], dtype=complex) if out is None else out
             normal_part(np.ascontiguousarray(v), frames, out)
             return out
         return np.einsum("jnc,jnc->jn", v, U) + 1j * np.einsum("jnc,jnc->jn", v, V)
