@@ -165,7 +165,16 @@ class ManyFrames(PlanOwner):
         self.constant = phases[:, 0].real.copy()                # the moments of f = 1
         self.inv_k = np.ascontiguousarray(inv_k, dtype=float)
         self.kernels = {name: kernel.get() for name, kernel in _KERNELS.items()}
+        self._moves: tuple = (None, None)
         vars(self).update(self._fresh())
+
+    def moves(self, shifts: list) -> np.ndarray:
+        """(nf, 3) the period shifts (None: a zero row), kept for the same list object."""
+        if self._moves[0] is not shifts:
+            rows = [np.zeros(3) if sh is None else np.asarray(sh, dtype=float).reshape(3)
+                    for sh in shifts]
+            self._moves = (shifts, np.array(rows))
+        return self._moves[1]
 
     def _fresh(self) -> dict:
         nf, n = self.shape

@@ -671,9 +671,8 @@ def reconstruct_many(lengths, psi, omega, frames0, X0, shifts, order: int = 6, w
                             order=order) for j in range(nf)]
         return np.stack([r.X for r in recs]), np.stack([r.frame for r in recs])
     work = many_frames_work(nf, n, order) if work is None else work
-    moves = np.array([np.zeros(3) if sh is None else _shift_vector(sh) for sh in shifts])
     spectrum = np.fft.fft(psi, axis=-1) if spectrum is None else spectrum
-    return work(lengths, spectrum, omega, frames0, X0, moves)
+    return work(lengths, spectrum, omega, frames0, X0, work.moves(shifts))
 
 
 def many_frames_work(nf: int, n: int, order: int = 6) -> ManyFrames:

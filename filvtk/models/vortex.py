@@ -278,9 +278,11 @@ class VortexFilaments(Model):
         self._last = (u.copy(), kin)                    # check() reuses it for the same state
         return kin
 
-    def _kinematics_compiled(self, u: np.ndarray) -> _Kinematics:
+    def _kinematics_compiled(self, u: np.ndarray, fpsi: np.ndarray | None = None
+                             ) -> _Kinematics:
         """kinematics() with an interaction, its pointwise terms compiled (same formulas); the
-        explicit rate's spectrum ``kin.fpsi`` and the grid sums of rho and G come with it."""
+        explicit rate's spectrum ``kin.fpsi`` (into ``fpsi`` (nf, N) when given) and the grid
+        sums of rho and G come with it."""
         k = self._fast
         length, _, w, _, _ = self.unpack(u)
         scale = TWO_PI / length
@@ -302,7 +304,7 @@ class VortexFilaments(Model):
         anti = k.ifft()                                           # unscaled
         k.rates(anti, psi, psi_s, cq, rho, length / (TWO_PI * self.n), w, c, w_tan, theta,
                 k.fft_in)
-        fpsi = np.empty(shape, dtype=complex)
+        fpsi = np.empty(shape, dtype=complex) if fpsi is None else fpsi
         k.dispersion(k.fft(), vhat, scale, self.grid.k, w, fpsi)
         kin = _Kinematics(psi, psi_s, q, w_tan, c, theta, rho, None, vhat, X, frames)
         kin.fpsi, kin.sums = fpsi, k.sums / self.n
@@ -366,11 +368,10 @@ class VortexFilaments(Model):
 
     def _explicit_compiled(self, u: np.ndarray) -> np.ndarray:
         """explicit() from :meth:`_kinematics_compiled` (the same formulas)."""
-        kin = self._kinematics_compiled(u)
+        f = self._f.copy()
+        kin = self._kinematics_compiled(u, f[self._psi].reshape(self.nf, self.n))
         length, w = u[self._L].real, u[self._om].real
         mean_rho, mean_g = kin.sums[:, 0], kin.sums[:, 1]
-        f = self._f.copy()
-        f[self._psi] = kin.fpsi.ravel()
         f[self._L] = -length * mean_rho
         f[self._om] = mean_rho * w + mean_g
         self._fast.base(u[self._frame], kin.c[:, 0], kin.q[:, 0], f[self._frame], f[self._x0])
