@@ -628,10 +628,11 @@ def fresh_run(python: str, env: dict) -> dict:
 
 def check_fresh(out: dict) -> None:
     assert out["foreign"] == []
-    assert set(out["filvtk"]) <= {"filvtk", "filvtk.errors", "filvtk.timesteppers"} | {
+    assert set(out["filvtk"]) <= {"filvtk", "filvtk.errors", "filvtk.jit",
+                                  "filvtk.timesteppers"} | {
         f"filvtk.timesteppers.{m}" for m in ("base", "stepper", "stability", "startup",
                                             "multistep", "runge_kutta", "control",
-                                            "variable_step")}
+                                            "variable_step", "fused")}
     assert sorted(out["u"]) == ALL and all(out["bitwise"].values())
 
 
