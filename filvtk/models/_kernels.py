@@ -79,9 +79,11 @@ def _sources(both, inv_n, ds, w, psi, ps, a2, out):
 
 
 def _antiderivative_spectrum(hat, inv_k, out):
-    """out = hat * (i inv_k): the spectrum of the antiderivative (inv_k = Im 1/(ik))."""
+    """out = hat * (i inv_k): the spectrum of the antiderivative (inv_k = Im 1/(ik)); hat and
+    out (m,), blocks of n = len(inv_k) coefficients."""
+    n = inv_k.shape[0]
     for j in range(hat.shape[0]):
-        h, c = hat[j], inv_k[j]
+        h, c = hat[j], inv_k[j % n]
         out[j] = complex(-h.imag * c, h.real * c)
 
 
@@ -231,6 +233,7 @@ class VortexKernels(PlanOwner):
         self.rates, self.dispersion, self.base = _RATES_V.get(), _DISPERSION.get(), _VBASE.get()
         self.normal_part, self.orthonormal = NORMAL_PART.get(), ORTHONORMAL.get()
         self.spectra, self.binormal = _SPECTRA.get(), BINORMAL.get()
+        self.antiderivative = _ANTI.get()
         vars(self).update(self._fresh())
 
     def _fresh(self) -> dict:

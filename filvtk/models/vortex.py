@@ -179,6 +179,7 @@ class VortexFilaments(Model):
         self._psi, self._om, self._L = lay["psi"], lay["omega"], lay["L"]
         self._frame, self._x0 = lay["frame"], lay["X0"]
         self._d = np.stack([np.ones(n), 1j * g.k_odd])              # value and d/dalpha
+        self._inv_k = g._inv_ik.imag.copy()
         self._sigma = np.zeros(lay.size, dtype=complex)
         self._f = np.zeros(lay.size, dtype=complex)
         self._last: tuple | None = None
@@ -300,7 +301,7 @@ class VortexFilaments(Model):
         rho, g_field, w_tan, theta = np.empty(shape), k.fft_in, np.empty(shape), np.empty(shape)
         k.terms(both, inv_n, dv, vp, scale, w, self.local_circulation, psi_s, q, cq, rho, k.sums,
                 g_field)
-        np.multiply(k.fft(), self.grid._inv_ik, out=k.ifft_in)   # of rho + i G
+        k.antiderivative(k.fft().reshape(-1), self._inv_k, k.ifft_in.reshape(-1))  # rho + i G
         anti = k.ifft()                                           # unscaled
         k.rates(anti, psi, psi_s, cq, rho, length / (TWO_PI * self.n), w, c, w_tan, theta,
                 k.fft_in)
