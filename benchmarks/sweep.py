@@ -113,8 +113,14 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--quick", action="store_true", help="t = 0 .. 3 instead of 12")
     parser.add_argument("--workers", type=int, default=default_workers())
+    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                        help="a scene key for every point, as for filvtk run --set "
+                             "(e.g. output.every=4)")
     args = parser.parse_args()
     overrides = {"time.end": 3.0} if args.quick else {}
+    for item in args.set:
+        key, _, value = item.partition("=")
+        overrides[key] = json.loads(value)
     n = args.workers
     report = {"workers": n, "cores": default_workers(), "load_average": os.getloadavg()}
     with tempfile.TemporaryDirectory() as tmp:

@@ -10,11 +10,12 @@ from __future__ import annotations
 import numpy as np
 from scipy.spatial import cKDTree
 
+from ._pair_loops import PAIRS
 from .curve import TWO_PI, _points, cached_grid, tangent_vectors
 
-__all__ = ["length", "total_twist", "writhe", "writhe_polygon", "link", "linking_number",
-           "linking_number_polygon", "min_nonlocal_distance", "min_distance_between",
-           "min_separation"]
+__all__ = ["length", "total_twist", "writhe", "writhe_and_separation", "writhe_polygon", "link",
+           "linking_number", "linking_number_polygon", "min_nonlocal_distance",
+           "min_distance_between", "min_separation"]
 
 #: entries per block of the O(N^2) pair sums (bounds the temporary memory to a few MB)
 _BLOCK_ENTRIES = 1 << 18
@@ -60,16 +61,43 @@ def writhe(X, T=None, L: float | None = None, kink_correction: bool = True) -> f
 
     Notes
     -----
-    Cost O(N^2), vectorized in blocks of rows (BLAS products); fine for N <= a few thousand.
+    Cost O(N^2): one compiled loop over the pairs (:mod:`filvtk._pair_loops`) where numba is
+    installed, else vectorized in blocks of rows (BLAS products); fine for N <= a few thousand.
     """
     X = _points(X)
-    n = X.shape[0]
-    h = TWO_PI / n
+    D = _alpha_derivative(X, T, L)
+    kernel = PAIRS.get()
+    total = (kernel(np.ascontiguousarray(X), D, X.shape[0])[0] if kernel is not None
+             else _gauss_sum(X, D))
+    return _writhe(total, D, kink_correction)
+
+
+def writhe_and_separation(X, T=None, L: float | None = None, exclude: int = 0
+                          ) -> tuple[float, float]:
+    """(:func:`writhe`, :func:`min_nonlocal_distance`) of a closed curve: with the compiled
+    kernels (:mod:`filvtk.jit`) both from one pass over the pairs (the frame diagnostics of a
+    rod), else the two functions."""
+    kernel = PAIRS.get()
+    if kernel is None:
+        return writhe(X, T, L), min_nonlocal_distance(X, exclude)
+    X = _points(X)
+    D = _alpha_derivative(X, T, L)
+    total, separation = kernel(np.ascontiguousarray(X), D, int(exclude))
+    return _writhe(total, D, True), float(separation)
+
+
+def _alpha_derivative(X: np.ndarray, T, L: float | None) -> np.ndarray:
+    """X_alpha (N, 3): spectral, or L T / 2 pi from unit tangents on an equal-arclength grid."""
     if T is None:
-        D = tangent_vectors(X)[0].T
-    else:
-        L = length(X) if L is None else L
-        D = np.asarray(T, dtype=float) * (L / TWO_PI)
+        return np.ascontiguousarray(tangent_vectors(X)[0].T)
+    L = length(X) if L is None else L
+    return np.ascontiguousarray(np.asarray(T, dtype=float) * (L / TWO_PI))
+
+
+def _gauss_sum(X: np.ndarray, D: np.ndarray) -> float:
+    """sum over i != j of (X_i - X_j) . (D_i x D_j) / |X_i - X_j|^3, vectorized in blocks of
+    rows (BLAS products)."""
+    n = X.shape[0]
     Xc = X - X.mean(axis=0)
     # numerator_ij = (X_i - X_j) . (D_i x D_j) and d2_ij = |X_i - X_j|^2, each one product:
     # rows [X_i x D_i, D_i] . [D_j, X_j x D_j] and [X_i, |X_i|^2, 1] . [-2 X_j, 1, |X_j|^2]
@@ -88,13 +116,19 @@ def writhe(X, T=None, L: float | None = None, kink_correction: bool = True) -> f
         r *= d2
         numerator /= r
         total += float(numerator.sum())
+    return total
+
+
+def _writhe(total: float, D: np.ndarray, kink_correction: bool) -> float:
+    """The writhe from the Gauss double sum ``total`` (see :func:`writhe`)."""
+    h = TWO_PI / D.shape[0]
     wr = total * h * h / (2.0 * TWO_PI)
     if kink_correction:
-        g = cached_grid(n)
-        Da = g.deriv(D.T)
-        Daa = g.deriv(Da)
-        triple = np.einsum("ij,ij->j", np.cross(D.T, Da, axis=0), Daa)
-        sa = np.sqrt(np.einsum("ij,ij->i", D, D))
+        g = cached_grid(D.shape[0])
+        (a0, a1, a2), Da = D.T, g.deriv(D.T)
+        (b0, b1, b2), (c0, c1, c2) = Da, g.deriv(Da)
+        triple = (a1 * b2 - a2 * b1) * c0 + (a2 * b0 - a0 * b2) * c1 + (a0 * b1 - a1 * b0) * c2
+        sa = np.sqrt(a0 * a0 + a1 * a1 + a2 * a2)
         wr += h**3 / (288.0 * np.pi) * float(np.sum(triple / sa**3))
     return wr
 

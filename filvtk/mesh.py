@@ -5,7 +5,9 @@ connectivity, point arrays and field data.  :func:`centerline_mesh` and :func:`t
 the two meshes of interface section 3 with a few vectorized numpy calls per filament; their
 topology (connectivity, which node each tube point copies) depends only on the filaments' sizes,
 closedness and the number of sides, and is cached.  They read a frame by its attributes
-(``time``, ``filaments``, ``closed``, ``diagnostics``) and import nothing of filvtk: the mesh is
+(``time``, ``filaments``, ``closed``, ``diagnostics``) and import nothing of filvtk but, where
+numba is installed, the compiled rings of :mod:`filvtk._mesh_loops` (loaded by the first tube,
+skipped when this module is loaded on its own): the mesh is
 part of the core, below :mod:`filvtk.frame` (whose :meth:`~filvtk.frame.Frame.to_pyvista` uses
 it) and below :mod:`filvtk.output` (whose :mod:`~filvtk.output.vtp` writes a mesh to disk).
 
@@ -338,6 +340,16 @@ def _tube_topology(sizes: tuple[int, ...], closed: tuple[bool, ...], sides: int)
     return _cells(strips, lengths), _frozen(np.concatenate(nodes))
 
 
+def _tube_kernel():
+    """The compiled rings (:mod:`filvtk._mesh_loops`), or None: numba missing, not wanted, or
+    this module used without the rest of filvtk (ParaView's Python loads it on its own)."""
+    try:
+        from ._mesh_loops import TUBE
+    except ImportError:
+        return None
+    return TUBE.get()
+
+
 def tube_mesh(center: PolyMesh, frame, radius: float = 0.07, sides: int = 16) -> PolyMesh:
     """Tube surfaces around the filaments of a centerline, its point arrays copied to the rings.
 
@@ -362,8 +374,17 @@ def tube_mesh(center: PolyMesh, frame, radius: float = 0.07, sides: int = 16) ->
     weights = np.stack([np.cos(angle), np.sin(angle), np.ones(sides)], axis=1)    # (sides, 3)
     points, normals = [], []
     start = 0
+    kernel = _tube_kernel()
     for n, c in zip(sizes, closed, strict=True):
         X = center.points[start:start + n]
+        if kernel is not None:                       # the same rings in one compiled loop
+            rings = sides * len(_rows(n, c))
+            points.append(np.empty((rings, 3)))
+            normals.append(np.empty((rings, 3), dtype=np.float32))
+            kernel(np.ascontiguousarray(X, dtype=np.float64), c, float(radius),
+                   weights[:, 0], weights[:, 1], points[-1], normals[-1])
+            start += n
+            continue
         t, nrm = _transport_frame(X, c)
         basis = np.stack([nrm, _cross(t, nrm), X], axis=1)[_rows(n, c)]    # (rings, 3, 3)
         # ring point k of node i: X_i + radius (cos a_k n_i + sin a_k b_i), by one matmul each
@@ -375,7 +396,7 @@ def tube_mesh(center: PolyMesh, frame, radius: float = 0.07, sides: int = 16) ->
         normals.append(ring.reshape(-1, 3))
         start += n
     data = {name: np.take(a, node, axis=0) for name, a in center.point_data.items()}
-    data["TubeNormals"] = np.concatenate(normals).astype(np.float32)
+    data["TubeNormals"] = np.concatenate(normals).astype(np.float32, copy=False)
     return PolyMesh(np.concatenate(points), strips=strips, point_data=data,
                     field_data=center.field_data, scalars=center.scalars,
                     normals="TubeNormals")

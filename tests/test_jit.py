@@ -88,6 +88,44 @@ def test_kmd_field_matches_numpy(numpy_code):
     assert np.abs(v - v0).max() < 1e-13 * np.abs(v0).max()
 
 
+def _trefoil(n: int) -> np.ndarray:
+    t = 2 * np.pi * np.arange(n) / n
+    return np.c_[np.sin(t) + 2 * np.sin(2 * t), np.cos(t) - 2 * np.cos(2 * t), -np.sin(3 * t)]
+
+
+@needs_numba
+def test_writhe_and_separation_match_numpy(numpy_code):
+    from filvtk import invariants
+
+    X = _trefoil(200)
+    wr, sep = invariants.writhe_and_separation(X, exclude=10)
+    wr0 = numpy_code(invariants.writhe, X)
+    sep0 = numpy_code(invariants.min_nonlocal_distance, X, 10)
+    assert abs(wr - wr0) < 1e-12 and abs(invariants.writhe(X) - wr0) < 1e-12
+    assert abs(wr - invariants.writhe_polygon(_trefoil(4000))) < 1e-4   # exact for polygons
+    assert sep == sep0                              # the same closest pair, the same formula
+    assert invariants.writhe_and_separation(X, exclude=100)[1] == np.inf
+
+
+@needs_numba
+@pytest.mark.parametrize("closed", [True, False])
+def test_compiled_tube_rings_match_numpy(numpy_code, closed):
+    from types import SimpleNamespace
+
+    from filvtk.mesh import centerline_mesh, tube_mesh
+
+    X = _trefoil(128)
+    frame = SimpleNamespace(time=0.0, filaments=[{"X": X, "twist": X[:, 0]}], closed=[closed],
+                            diagnostics={})
+    center = centerline_mesh(frame)
+    tube, tube0 = tube_mesh(center, frame, 0.1, 12), numpy_code(tube_mesh, center, frame, 0.1, 12)
+    assert tube.points.shape == tube0.points.shape
+    assert np.abs(tube.points - tube0.points).max() < 1e-12
+    normals, normals0 = (m.point_data["TubeNormals"] for m in (tube, tube0))
+    assert normals.dtype == np.float32 and np.abs(normals - normals0).max() < 1e-6
+    assert np.array_equal(tube.point_data["twist"], tube0.point_data["twist"])
+
+
 def _model(example: str, steps: int):
     from filvtk import load_scene
     from filvtk.simulation import Simulation

@@ -272,9 +272,8 @@ def linking_invariants(nf: int) -> tuple:
 
 def _geometry_diagnostics(X, tangent, length, exclude, twist) -> dict:
     """The O(N^2) diagnostics of one rod (deferred: see :class:`filvtk.frame.Deferred`)."""
-    wr = invariants.writhe(X, tangent, length)
-    return {"writhe": wr, "link": twist + wr,
-            "min_separation": invariants.min_nonlocal_distance(X, exclude)}
+    wr, separation = invariants.writhe_and_separation(X, tangent, length, exclude)
+    return {"writhe": wr, "link": twist + wr, "min_separation": separation}
 
 
 def _rods_diagnostics(X, tangent, lengths, exclude, twist) -> dict:

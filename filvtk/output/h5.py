@@ -84,7 +84,8 @@ class StateWriter:
             else:
                 self._file = h5py.File(self.path, "w")
                 self._create()
-            self._ids = {name: self._file[name].id for name in self._file}
+            self._columns = {name: _Column(self._file[name].id) for name in self._file}
+            self._n = self._file["time"].shape[0]
             self._file.attrs["scene"] = scene_text
             self._file.attrs["filvtk_version"] = version
             self._file.flush()
@@ -113,13 +114,13 @@ class StateWriter:
     @property
     def n_frames(self) -> int:
         """Number of frames in the file."""
-        return self._ids["time"].shape[0]
+        return self._n
 
     def write(self, frame: Frame) -> None:
         """Append one frame (all datasets grow by one) and flush the file."""
         if self.broken:
             raise OutputError(None, "an earlier write failed", str(self.path))
-        i = self.n_frames
+        i = self._n
         values = {"time": frame.time, "step": frame.step,
                   "length": frame.diagnostics.get("length", np.nan)}
         for name in self.layout:
@@ -127,8 +128,9 @@ class StateWriter:
                 values[name] = np.stack([fil[name] for fil in frame.filaments])
         try:
             for name, value in values.items():
-                _append(self._ids[name], i, value)
+                self._columns[name].append(i, value)
             self._file.flush()
+            self._n = i + 1
         except Exception as err:                  # the file may now end in a partial frame
             self.broken = True
             raise output_error(err, self.path) from err
@@ -153,15 +155,26 @@ class StateWriter:
         self.close()
 
 
-def _append(dsid: h5py.h5d.DatasetID, i: int, value) -> None:
-    """Grow a dataset to ``i + 1`` rows and write ``value`` as row ``i`` (low-level h5py calls:
-    five times faster than ``resize`` plus ``ds[i] = value``)."""
-    shape = dsid.shape[1:]
-    row = np.ascontiguousarray(np.broadcast_to(value, shape), dtype=dsid.dtype)
-    dsid.set_extent((i + 1,) + shape)
-    space = dsid.get_space()
-    space.select_hyperslab((i,) + (0,) * len(shape), (1,) + shape)
-    dsid.write(h5py.h5s.create_simple((1,) + shape), space, row.reshape((1,) + shape))
+class _Column:
+    """One dataset that grows by a row per frame, by low-level h5py calls (five times faster than
+    ``resize`` plus ``ds[i] = value``); the row's shape, memory space and selection are made
+    once."""
+
+    def __init__(self, dsid: h5py.h5d.DatasetID):
+        self.dsid = dsid
+        self.shape = dsid.shape[1:]
+        self.dtype = dsid.dtype
+        self.memory = h5py.h5s.create_simple((1,) + self.shape)
+        self.count = (1,) + self.shape
+        self.zeros = (0,) * len(self.shape)
+
+    def append(self, i: int, value) -> None:
+        """Grow the dataset to ``i + 1`` rows and write ``value`` as row ``i``."""
+        row = np.ascontiguousarray(np.broadcast_to(value, self.shape), dtype=self.dtype)
+        self.dsid.set_extent((i + 1,) + self.shape)
+        space = self.dsid.get_space()
+        space.select_hyperslab((i,) + self.zeros, self.count)
+        self.dsid.write(self.memory, space, row.reshape(self.count))
 
 
 def truncate_state(path: str | os.PathLike, resume_time: float, keep: int | None = None) -> int:

@@ -17,6 +17,7 @@ killed at any moment leaves whole files (see :mod:`.atomic`).  Only numpy is imp
 from __future__ import annotations
 
 import functools
+import math
 import os
 import re
 import struct
@@ -26,7 +27,7 @@ from xml.sax.saxutils import quoteattr
 
 import numpy as np
 
-from ..mesh import Cells, PolyMesh
+from ..mesh import PolyMesh
 from .atomic import atomic_write_bytes, atomic_write_text, remove_temp_files
 
 __all__ = ["TIME_TOL", "vtp_chunks", "write_mesh", "read_pvd", "PVDWriter", "VTPSeries"]
@@ -44,62 +45,79 @@ def _quoted(name: str) -> str:
     return quoteattr(name)
 
 
-class _Appended:
-    """The appended-data blocks of a file and the ``<DataArray>`` elements that point to them."""
+def _le(values) -> np.ndarray:
+    """``values`` as a contiguous little-endian array (booleans as uint8)."""
+    a = np.asarray(values)
+    if a.dtype == np.bool_:
+        a = a.astype(np.uint8)
+    return np.ascontiguousarray(a, dtype=a.dtype.newbyteorder("<"))
 
-    def __init__(self) -> None:
-        self.chunks: list[bytes | memoryview] = []
-        self.offset = 0
 
-    def array(self, name: str, values: np.ndarray, indent: str, tuples: bool = False) -> str:
-        """Queue ``values``; return its ``<DataArray>`` element (one line)."""
-        a = np.asarray(values)
-        if a.dtype == np.bool_:
-            a = a.astype(np.uint8)
-        a = np.ascontiguousarray(a, dtype=a.dtype.newbyteorder("<"))
-        vtk_type = _VTK_TYPES.get(a.dtype.str[1:])
+def _arrays(mesh: PolyMesh) -> list[tuple[str, str, np.ndarray]]:
+    """(section, name, array) of every array of ``mesh``, in the file's order."""
+    out = [("field", name, _le(a)) for name, a in mesh.field_data.items()]
+    out += [("point", name, _le(a)) for name, a in mesh.point_data.items()]
+    out.append(("points", "Points", _le(np.asarray(mesh.points, dtype=np.float64))))
+    for tag, cells in (("Lines", mesh.lines), ("Strips", mesh.strips)):
+        if cells is not None and len(cells):
+            out += [(tag, "connectivity", _le(cells.connectivity)),
+                    (tag, "offsets", _le(cells.offsets[1:]))]
+    return out
+
+
+@functools.lru_cache(maxsize=64)
+def _header(layout: tuple, scalars: str | None, normals: str | None) -> bytes:
+    """The XML of a file whose arrays are ``layout``, ``(section, name, dtype, shape)`` each in
+    the file's order: it depends on nothing else (a run's frames share it)."""
+    text = {"field": "", "point": "", "points": "", "Lines": "", "Strips": ""}
+    counts = {"Lines": 0, "Strips": 0}
+    offset = n_points = 0
+    for section, name, dtype, shape in layout:
+        vtk_type = _VTK_TYPES.get(dtype[1:])
         if vtk_type is None:
-            raise TypeError(f"array {name!r}: no VTK type for dtype {a.dtype}")
-        comps = int(np.prod(a.shape[1:], dtype=int)) if a.ndim > 1 else 1
+            raise TypeError(f"array {name!r}: no VTK type for dtype {dtype}")
+        comps = math.prod(shape[1:]) if len(shape) > 1 else 1
         extra = f' NumberOfComponents="{comps}"' if comps != 1 else ""
-        if tuples:
-            extra += f' NumberOfTuples="{len(a)}"'
-        element = (f'{indent}<DataArray type="{vtk_type}" Name={_quoted(name)}{extra} '
-                   f'format="appended" offset="{self.offset}"/>\n')
-        self.chunks += [struct.pack("<Q", a.nbytes), a.reshape(-1).view(np.uint8).data]
-        self.offset += 8 + a.nbytes
-        return element
+        if section == "field":
+            extra += f' NumberOfTuples="{shape[0]}"'
+        indent = "      " if section == "field" else "        "
+        text[section] += (f'{indent}<DataArray type="{vtk_type}" Name={_quoted(name)}{extra} '
+                          f'format="appended" offset="{offset}"/>\n')
+        offset += 8 + math.prod(shape) * np.dtype(dtype).itemsize
+        if section == "points":
+            n_points = shape[0]
+        elif name == "offsets":
+            counts[section] = shape[0]
+    cells = "".join(f"      <{tag}>\n{text[tag]}      </{tag}>\n" for tag in ("Lines", "Strips")
+                    if counts[tag])
+    active = "".join(f" {kind}={_quoted(name)}" for kind, name in
+                     (("Scalars", scalars), ("Normals", normals)) if name)
+    return ('<?xml version="1.0"?>\n'
+            '<VTKFile type="PolyData" version="1.0" byte_order="LittleEndian" '
+            'header_type="UInt64">\n  <PolyData>\n'
+            + (f"    <FieldData>\n{text['field']}    </FieldData>\n" if text["field"] else "")
+            + f'    <Piece NumberOfPoints="{n_points}" NumberOfVerts="0" '
+            f'NumberOfLines="{counts["Lines"]}" NumberOfStrips="{counts["Strips"]}" '
+            'NumberOfPolys="0">\n'
+            f"      <PointData{active}>\n{text['point']}      </PointData>\n"
+            f"      <Points>\n{text['points']}      </Points>\n{cells}"
+            '    </Piece>\n  </PolyData>\n  <AppendedData encoding="raw">\n   _').encode()
 
-    def cells(self, tag: str, cells: Cells | None) -> str:
-        if cells is None or not len(cells):
-            return ""
-        indent = "        "
-        return (f"      <{tag}>\n" + self.array("connectivity", cells.connectivity, indent)
-                + self.array("offsets", cells.offsets[1:], indent) + f"      </{tag}>\n")
+
+_TAIL = b"\n  </AppendedData>\n</VTKFile>\n"
 
 
 def vtp_chunks(mesh: PolyMesh) -> list[bytes | memoryview]:
-    """The bytes of a ``.vtp`` file holding ``mesh``, as a list of chunks to write in order."""
-    data = _Appended()
-    fields = "".join(data.array(name, a, "      ", tuples=True)
-                     for name, a in mesh.field_data.items())
-    active = "".join(f" {kind}={_quoted(name)}" for kind, name in
-                     (("Scalars", mesh.scalars), ("Normals", mesh.normals)) if name)
-    point_data = "".join(data.array(name, a, "        ") for name, a in mesh.point_data.items())
-    points = data.array("Points", np.asarray(mesh.points, dtype=np.float64), "        ")
-    lines, strips = (data.cells(tag, c) for tag, c in (("Lines", mesh.lines),
-                                                       ("Strips", mesh.strips)))
-    n_lines, n_strips = (len(c) if c is not None else 0 for c in (mesh.lines, mesh.strips))
-    head = ('<?xml version="1.0"?>\n'
-            '<VTKFile type="PolyData" version="1.0" byte_order="LittleEndian" '
-            'header_type="UInt64">\n  <PolyData>\n'
-            + (f"    <FieldData>\n{fields}    </FieldData>\n" if fields else "")
-            + f'    <Piece NumberOfPoints="{len(mesh.points)}" NumberOfVerts="0" '
-            f'NumberOfLines="{n_lines}" NumberOfStrips="{n_strips}" NumberOfPolys="0">\n'
-            f"      <PointData{active}>\n{point_data}      </PointData>\n"
-            f"      <Points>\n{points}      </Points>\n{lines}{strips}"
-            '    </Piece>\n  </PolyData>\n  <AppendedData encoding="raw">\n   _')
-    return [head.encode(), *data.chunks, b"\n  </AppendedData>\n</VTKFile>\n"]
+    """The bytes of a ``.vtp`` file holding ``mesh``, as a list of chunks to write in order:
+    the XML header (cached by the arrays' names, types and shapes), then each array as an
+    8-byte length and the array's own bytes (not copied)."""
+    arrays = _arrays(mesh)
+    layout = tuple((section, name, a.dtype.str, a.shape) for section, name, a in arrays)
+    chunks = [_header(layout, mesh.scalars, mesh.normals)]
+    for _, _, a in arrays:
+        chunks += [struct.pack("<Q", a.nbytes), a.reshape(-1).view(np.uint8).data]
+    chunks.append(_TAIL)
+    return chunks
 
 
 def write_mesh(mesh: PolyMesh, path: str | os.PathLike, fsync: bool = False) -> None:
