@@ -33,6 +33,8 @@ import argparse
 import json
 import os
 import resource
+import subprocess
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -77,6 +79,31 @@ def serial(path: Path, out: Path, overrides: dict, background: bool = True) -> d
                                                - cpu) / wall}
     finally:
         del os.environ[BACKGROUND]
+
+
+def _cli(*args: str) -> None:
+    subprocess.run([sys.executable, "-m", "filvtk", *args, "--quiet"], check=True,
+                   stdout=subprocess.DEVNULL)
+
+
+def _sets(overrides: dict) -> list[str]:
+    return [arg for key, value in overrides.items()
+            for arg in ("--set", f"{key}={json.dumps(value)}")]
+
+
+def command_line(path: Path, out: Path, overrides: dict) -> dict:
+    """Wall seconds of the points run one after another as from a shell, ``filvtk run BASE
+    --set ...`` each (the interpreter's start and imports included), and of ``filvtk sweep``
+    on the same points, end to end."""
+    plan = load_sweep(path, overrides)
+    start = time.perf_counter()
+    for p in plan.points:
+        _cli("run", str(plan.base), "--out", str(out / "runs" / p.label), *_sets(p.overrides))
+    runs = time.perf_counter() - start
+    start = time.perf_counter()
+    _cli("sweep", str(path), "--out", str(out / "sweep"), *_sets(overrides))
+    sweep = time.perf_counter() - start
+    return {"runs_one_after_another_s": runs, "sweep_s": sweep, "ratio": runs / sweep}
 
 
 def workers_cpu_s(client) -> float:
@@ -125,6 +152,7 @@ def main() -> None:
     report = {"workers": n, "cores": default_workers(), "load_average": os.getloadavg()}
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
+        cli = command_line(SUPERCOIL, tmp / "cli", overrides)
         one_core = serial(SUPERCOIL, tmp / "serial1", overrides, background=False)
         runs = serial(SUPERCOIL, tmp / "serial", overrides)
         t_serial = runs["wall_s"]
@@ -160,7 +188,8 @@ def main() -> None:
         "ratio_to_one_core_on_running_cluster": one_core["wall_s"] / t_warm,
         "point_wall_s": [r["wall_s"] for r in warm.rows],
         "statuses": sorted({r["status"] for r in end_to_end.rows + warm.rows}),
-        "target_ratio": 1.8, "meets_target": t_serial / t_e2e >= 1.8}
+        "target_ratio": 1.8, "meets_target": t_serial / t_e2e >= 1.8,
+        "command_line": cli}
     report["overhead"] = {
         "clover_points": overhead(warm, n),
         "tiny_points": {"points": len(tiny.rows), **overhead(tiny, n),

@@ -2,13 +2,12 @@
 
 theory section 5.6: Tw = (1/2 pi) oint omega ds, Wr by the Gauss double integral,
 Lk = Tw + Wr (Calugareanu-White); the Gauss linking number of two closed curves.  Imports only
-numpy and scipy.
+numpy (and scipy.spatial, where a k-d tree is used).
 """
 
 from __future__ import annotations
 
 import numpy as np
-from scipy.spatial import cKDTree
 
 from ._pair_loops import PAIRS
 from .curve import TWO_PI, _points, cached_grid, tangent_vectors
@@ -278,6 +277,8 @@ def min_nonlocal_distance(X, exclude: int, closed: bool = True) -> float:
         return _brute_min_distance(X, exclude, closed)
     partner = np.roll(X, -far, axis=0) if closed else X[far:]
     bound = float(np.min(np.linalg.norm(partner - X[:len(partner)], axis=1)))
+    from scipy.spatial import cKDTree  # here: scipy.spatial costs 0.5 s
+
     tree = cKDTree(X)
     spacing = float(np.median(np.linalg.norm(np.diff(X, axis=0), axis=1)))
     radius = min(bound, max(spacing, 1e-300))
@@ -296,6 +297,8 @@ def min_nonlocal_distance(X, exclude: int, closed: bool = True) -> float:
 def min_distance_between(X1, X2) -> float:
     """Minimum distance between the points of two filaments (k-d tree, O(N log N))."""
     X1 = np.asarray(X1, dtype=float)
+    from scipy.spatial import cKDTree
+
     d, _ = cKDTree(np.asarray(X2, dtype=float)).query(X1, k=1)
     return float(np.min(d))
 

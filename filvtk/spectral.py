@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import copy
 import os
+import sys
 
 import numpy as np
 
@@ -26,13 +27,29 @@ def _choose_backend() -> str:
     if wanted == "numpy":
         return "numpy"
     try:
-        import pyfftw  # noqa: F401
+        _import_pyfftw()
     except ImportError:
         if wanted == "pyfftw":
             raise ImportError("FILVTK_FFT=pyfftw but pyfftw is not installed: "
                               "pip install 'filvtk[fft]'") from None
         return "numpy"
     return "pyfftw"
+
+
+def _import_pyfftw():
+    """Import pyfftw without the interfaces to ``scipy.fftpack`` and ``dask.array`` that its
+    package imports when they are installed (0.75 s of every start; filvtk uses only
+    ``pyfftw.builders``): those two are hidden while pyfftw is imported, and importable again
+    after (``pyfftw.interfaces`` then lacks only those two interfaces)."""
+    hidden = [name for name in ("scipy.fftpack", "dask.array") if name not in sys.modules]
+    sys.modules.update(dict.fromkeys(hidden))
+    try:
+        import pyfftw
+    finally:
+        for name in hidden:
+            if sys.modules.get(name, "") is None:
+                del sys.modules[name]
+    return pyfftw
 
 
 _BACKEND = _choose_backend()

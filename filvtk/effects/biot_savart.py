@@ -71,8 +71,6 @@ from __future__ import annotations
 from functools import lru_cache
 
 import numpy as np
-from scipy.optimize import brentq
-from scipy.special import ellipe, ellipk, k0, k1
 
 from .. import jit
 from ..parts import Contribution, Effect
@@ -91,6 +89,8 @@ _BLOCK_ENTRIES = 1 << 16        # entries of one (targets x sources) block (cach
 # --- one-dimensional formulas --------------------------------------------------------------------
 def rm_circle_integral(length: float, delta: float) -> float:
     """I(L, delta) = int_{-L/2}^{L/2} m(sigma) dsigma for the circle model m (module doc)."""
+    from scipy.special import ellipe, ellipk  # here: scipy.special costs 0.4 s to import
+
     a = length / np.pi
     m = a * a / (a * a + delta * delta)
     return float(a * (ellipk(m) - ellipe(m)) / np.sqrt(a * a + delta * delta))
@@ -107,6 +107,8 @@ def circle_model_sum(length: float, delta: float, n: int) -> float:
 def rm_dispersion(x):
     """c(x) = (2/x) K1(x) + 2 K0(x) - 2/x^2, x = k delta: a straight Rosenhead-Moore filament's
     wave of wavenumber k rotates at (Gamma/4pi) c(k delta) k^2 (LIA with (Gamma/4pi) c)."""
+    from scipy.special import k0, k1
+
     x = np.asarray(x, dtype=float)
     return 2.0 / x * k1(x) + 2.0 * k0(x) - 2.0 / (x * x)
 
@@ -117,6 +119,8 @@ def local_log(length: float, delta: float, n: int) -> float:
     Minimax over the grid's wavenumbers k_j = 2 pi j / L, j = 1..N/2: c_eff minimizes
     max_j k_j^2 |c(k_j delta) - c_eff|, the largest explicit dispersion left over (module doc).
     """
+    from scipy.optimize import brentq  # here: scipy.optimize costs 0.7 s
+
     k = TWO_PI / length * np.arange(1, n // 2 + 1)
     c = rm_dispersion(k * delta)
     k2 = k * k

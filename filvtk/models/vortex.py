@@ -49,7 +49,6 @@ import warnings
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.spatial import cKDTree
 
 from .. import guards
 from ..curve import curve_frame, reconstruct, reconstruct_many, uniform_twist_gauge
@@ -369,6 +368,8 @@ class VortexFilaments(Model):
 
     def _closest_pair(self, X: list):
         """(distance, filament a, point i, filament b, point j, image shift of b)."""
+        from scipy.spatial import cKDTree  # here: scipy.spatial costs 0.5 s
+
         best = (np.inf, 0, 0, 1, 0, np.zeros(3))
         for a in range(self.nf):
             for b in range(a + 1, self.nf):
