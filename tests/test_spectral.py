@@ -111,3 +111,17 @@ def test_pyfftw_plans_are_copied():
     a = spectral.rfft(np.arange(8.0))
     b = spectral.rfft(np.ones(8))
     assert a[1] != b[1] and abs(a[0] - 28) < 1e-12
+
+
+def test_pyfftw_is_imported_without_its_dask_and_scipy_interfaces():
+    """pyfftw's package imports dask.array and scipy.fftpack when they are installed (0.75 s of
+    every run): filvtk imports it without them, and both import normally afterwards."""
+    pytest.importorskip("pyfftw")
+    code = ("import sys\nfrom filvtk import spectral\n"
+            "print(spectral.backend(), *(m in sys.modules for m in ('dask.array', "
+            "'scipy.fftpack')))\n"
+            "import scipy.fftpack, pyfftw.interfaces.scipy_fftpack\n"
+            "print(scipy.fftpack.fft([1.0, 0.0])[1].real)\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True, env={k: v for k, v in os.environ.items() if k != "FILVTK_FFT"})
+    assert out.stdout.split() == ["pyfftw", "False", "False", "1.0"]
