@@ -169,3 +169,16 @@ def test_the_next_writer_of_the_process_reuses_the_figure_and_shows_its_own_data
     assert other is not figure
     assert np.array_equal(pixels(third.png_path.read_bytes()),
                           pixels(DiagnosticsFigure(third.table()).png()))
+
+
+def test_a_fixed_time_step_gets_no_panel_and_an_adaptive_one_does(tmp_path):
+    writer = DiagnosticsWriter(tmp_path)
+    for k in range(5):                                     # a fixed step: dt stays in the csv
+        writer.write(frame(0.1 * k, dt=0.01))
+    writer.plot()
+    assert writer.columns[-1] == "dt" and len(writer._figure.figure.axes) == 2
+    writer.write(frame(0.5, dt=0.02))                      # the step changes: a dt panel
+    writer.plot()
+    titles = [ax.get_title(loc="left") for ax in writer._figure.figure.axes]
+    assert titles == ["length", "energy", "dt"]
+    writer.close()

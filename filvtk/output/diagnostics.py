@@ -10,7 +10,8 @@ atomically once more.  At close the file is fsynced.
 
 The plot is drawn with matplotlib's object API on the Agg canvas (no pyplot, nothing global,
 nothing at import time), written atomically at close and at most every ``plot_interval``
-seconds of wall time during the run.  :class:`DiagnosticsWriter` keeps one
+seconds of wall time during the run; a constant ``dt`` (a fixed step) gets no panel.
+:class:`DiagnosticsWriter` keeps one
 :class:`DiagnosticsFigure` and only updates its lines from plot to plot: 0.15 s for the
 clover's 13 panels (matplotlib's tick labels, then 18 ms of PNG encoding), where a new figure
 (:func:`plot_diagnostics`, and the writer's first plot) takes 0.25 s, plus matplotlib's import
@@ -39,7 +40,7 @@ if TYPE_CHECKING:
     from ..frame import Frame
 
 __all__ = ["DiagnosticsWriter", "DiagnosticsFigure", "read_diagnostics_csv", "flatten_diagnostics",
-           "plot_diagnostics"]
+           "plot_diagnostics", "plotted"]
 
 _TOL = 1e-9
 
@@ -118,12 +119,23 @@ def _panels(columns: list[str]) -> dict[str, list[str]]:
     return panels
 
 
+def plotted(table: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """The columns of ``table`` that get a panel: all but a constant ``dt`` (a fixed-step run's
+    time step is a flat line; an adaptive run's is shown)."""
+    dt = table.get("dt")
+    if dt is not None and len(dt) and np.all(dt == dt[0]):
+        return {name: values for name, values in table.items() if name != "dt"}
+    return table
+
+
 def plot_diagnostics(table: dict[str, np.ndarray], dpi: int = 90) -> bytes | None:
-    """A PNG with one small panel per quantity against time; None when there is none.
+    """A PNG with one small panel per quantity against time (:func:`plotted`); None when there
+    is none.
 
     A new :class:`DiagnosticsFigure` each call: to plot a growing table again and again, keep
     one and :meth:`~DiagnosticsFigure.update` it (as :class:`DiagnosticsWriter` does).
     """
+    table = plotted(table)
     if "time" not in table or not _panels(list(table)):
         return None
     return DiagnosticsFigure(table, dpi).png()
@@ -346,11 +358,11 @@ class DiagnosticsWriter:
     def plot(self) -> None:
         """Write ``diagnostics.png`` now (atomically), if there is anything to plot."""
         self._last_plot = _time.monotonic()
-        if not self.rows or not _panels(self.columns):
+        table = plotted(self.table())
+        if not self.rows or not _panels(list(table)):
             return
-        table = self.table()
-        if self._figure is None or self._figure.columns != self.columns:
-            self._figure = _spare_figure(self.columns)        # the first plot, or new columns
+        if self._figure is None or self._figure.columns != list(table):
+            self._figure = _spare_figure(list(table))         # the first plot, or new columns
         if self._figure is None:
             self._figure = DiagnosticsFigure(table)
         else:
