@@ -280,6 +280,21 @@ def test_an_abrupt_change_drops_the_order_without_a_start_up_and_resumes_bitwise
     assert abs(st.u[0] - problem.exact(1.0)) < tol * abs(problem.exact(1.0))
 
 
+def test_order_1_retries_that_reach_dt_min_restart_the_scheme_with_radau_steps():
+    """The last resort: at a tight tolerance the order-1 retries at the kink reach dt_min; the
+    scheme then restarts from the current level with Radau IIA steps of the step that met the
+    kink (checked as the first start-up's), and the run keeps the tolerance after it."""
+    problem = Kink(-np.ones(3))
+    problem.c = 4000.0
+    tol = 1e-6
+    st = Stepper("vsbdf3", problem, 1e-3, 0.0, np.ones(3), tolerance=tol, dt_min=1e-5)
+    st.t_stop = 1.0
+    while st.t < 1.0:
+        st.step()
+    assert st.startups == 1 and st.restarts > 0 and st.t == 1.0
+    assert abs(st.u[0] - problem.exact(1.0)) < tol * abs(problem.exact(1.0))
+
+
 class Relax(Linear):
     """u' = -lam (u - cos t) - u with the relaxation explicit: smooth, and beyond a step of
     about 1/lam limited by the stability of the explicit part, not by accuracy."""
