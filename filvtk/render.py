@@ -73,6 +73,7 @@ TIME_FORMAT = "{name}   t = {time:.3f}"
 #: caption's is pyvista's add_text size (twice as many pixels), the scalar bar's VTK's
 CAPTION_SIZE, TITLE_SIZE, LABEL_SIZE = (14, 6), (20, 11), (16, 10)
 
+BAR_CENTRE = 0.91     # the scalar bar's box (0.14 wide) is centred here, in the picture's width
 VERT = r"$\vert$"    # '|' in VTK text (a bare '|' separates the columns of VTK's math text)
 
 
@@ -308,6 +309,13 @@ class SeriesView:
         """A text size (at 720 pixels, least) scaled to this picture's height."""
         return max(size[1], round(size[0] * self.plotter.window_size[1] / 720))
 
+    def _title_points(self) -> int:
+        """The scalar bar's title size: :data:`TITLE_SIZE`, smaller for a title too long for
+        the room it is centred in (the bar's box centre to the picture's right edge, twice:
+        about 0.6 of a point per character), so that ``|obstacle_force|`` is not cut."""
+        room = 2 * (1.0 - BAR_CENTRE) * self.plotter.window_size[0]
+        return max(6, min(self._points(TITLE_SIZE), int(room / (0.62 * len(self.title)))))
+
     def _build_actors(self) -> None:
         p = self.plotter
         p.set_background(self.look.background)
@@ -325,8 +333,9 @@ class SeriesView:
         p.scalar_bars.clear()
         self.bar = p.add_scalar_bar(self.title.replace("|", VERT), mapper=self.actor.mapper,
                                     n_labels=5, color=colour, fmt="%.3g", vertical=True,
-                                    position_x=0.84, position_y=0.1, width=0.14, height=0.72,
-                                    title_font_size=self._points(TITLE_SIZE),
+                                    position_x=BAR_CENTRE - 0.07, position_y=0.1,
+                                    width=0.14, height=0.72,
+                                    title_font_size=self._title_points(),
                                     label_font_size=self._points(LABEL_SIZE),
                                     unconstrained_font_size=True)
         self.bar.SetVerticalTitleSeparation(self._points((8, 4)))
