@@ -164,10 +164,12 @@ def main() -> None:
         with connect(workers=n) as client:
             t_cluster = time.perf_counter() - start
             address = client.scheduler.address
-            start, cpu = time.perf_counter(), workers_cpu_s(client) + cpu_s()
+            own = cpu_s()                    # this process: the client and the scheduler
+            start, cpu = time.perf_counter(), workers_cpu_s(client) + own
             warm = filvtk.sweep(SUPERCOIL, tmp / "warm", scheduler=address,
                                 overrides=overrides, progress=False)
             t_warm = time.perf_counter() - start
+            own = cpu_s() - own
             cpu = workers_cpu_s(client) + cpu_s() - cpu
             (tmp / "tiny.toml").write_text(TINY)
             tiny = filvtk.sweep(tmp / "tiny.toml", tmp / "tiny", scheduler=address,
@@ -181,6 +183,11 @@ def main() -> None:
         "cluster_start_s": t_cluster, "sweep_on_running_cluster_s": t_warm,
         "ratio_on_running_cluster": t_serial / t_warm,
         "sweep_cores_used": cpu / t_warm,
+        "client_and_scheduler_cpu_s": own,
+        "sweep_cpu_s_per_point": cpu / len(warm.rows),
+        "serial_cpu_s_per_point": runs["cores_used"] * t_serial / len(warm.rows),
+        "one_core_cpu_s_per_point": one_core["cores_used"] * one_core["wall_s"]
+        / len(warm.rows),
         # the most a sweep of this CPU can give on these cores: serial wall / (CPU / cores)
         "ratio_bound": t_serial / (cpu / cores),
         "serial_one_core_s": one_core["wall_s"],
