@@ -15,9 +15,12 @@ files are replaced atomically, ``state.h5`` is flushed after each frame and the 
 appended in one write: a run killed at any moment leaves a readable folder.  Nothing is fsynced
 per frame (that protects only against a crash of the whole machine, and cost more than the rest
 of the write); ``state.h5`` and the csv are fsynced at close, and ``fsync=True`` restores a
-per-file fsync.  Per frame the writer costs about 2 ms for one 256-node filament (16 sides),
-linear in the number of nodes; writing goes through no VTK object (VTK and pyvista are not
-imported; VTKHDF is written with h5py).
+per-file fsync.  Per frame of the clover (one 256-node rod, nine point arrays, 16 sides) the
+writer costs about 4.5 ms of CPU inside a run (3 ms timed on its own): the two ``.vtp`` files
+and their ``.pvd`` about 2 ms, ``state.h5`` 1.2 ms (nine datasets grown by a row, and a
+flush), the meshes 0.4 ms and the O(N^2) diagnostics it resolves (writhe and closest distant
+pair, one compiled pass) 0.35 ms; linear in the number of nodes but for those.  Writing goes
+through no VTK object (VTK and pyvista are not imported; VTKHDF is written with h5py).
 
 One writer per folder: the writer holds an exclusive lock on ``DIR/.filvtk.lock`` from its
 start to :meth:`OutputWriter.close` (:mod:`.lock`); a second writer waits up to 10 s for it,
