@@ -33,6 +33,8 @@ import argparse
 import json
 import os
 import resource
+import subprocess
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -79,6 +81,31 @@ def serial(path: Path, out: Path, overrides: dict, background: bool = True) -> d
         del os.environ[BACKGROUND]
 
 
+def _cli(*args: str) -> None:
+    subprocess.run([sys.executable, "-m", "filvtk", *args, "--quiet"], check=True,
+                   stdout=subprocess.DEVNULL)
+
+
+def _sets(overrides: dict) -> list[str]:
+    return [arg for key, value in overrides.items()
+            for arg in ("--set", f"{key}={json.dumps(value)}")]
+
+
+def command_line(path: Path, out: Path, overrides: dict) -> dict:
+    """Wall seconds of the points run one after another as from a shell, ``filvtk run BASE
+    --set ...`` each (the interpreter's start and imports included), and of ``filvtk sweep``
+    on the same points, end to end."""
+    plan = load_sweep(path, overrides)
+    start = time.perf_counter()
+    for p in plan.points:
+        _cli("run", str(plan.base), "--out", str(out / "runs" / p.label), *_sets(p.overrides))
+    runs = time.perf_counter() - start
+    start = time.perf_counter()
+    _cli("sweep", str(path), "--out", str(out / "sweep"), *_sets(overrides))
+    sweep = time.perf_counter() - start
+    return {"runs_one_after_another_s": runs, "sweep_s": sweep, "ratio": runs / sweep}
+
+
 def workers_cpu_s(client) -> float:
     """CPU seconds the cluster's worker processes have used so far."""
     return sum(client.run(cpu_s).values())
@@ -113,12 +140,19 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--quick", action="store_true", help="t = 0 .. 3 instead of 12")
     parser.add_argument("--workers", type=int, default=default_workers())
+    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                        help="a scene key for every point, as for filvtk run --set "
+                             "(e.g. output.every=4)")
     args = parser.parse_args()
     overrides = {"time.end": 3.0} if args.quick else {}
+    for item in args.set:
+        key, _, value = item.partition("=")
+        overrides[key] = json.loads(value)
     n = args.workers
     report = {"workers": n, "cores": default_workers(), "load_average": os.getloadavg()}
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
+        cli = command_line(SUPERCOIL, tmp / "cli", overrides)
         one_core = serial(SUPERCOIL, tmp / "serial1", overrides, background=False)
         runs = serial(SUPERCOIL, tmp / "serial", overrides)
         t_serial = runs["wall_s"]
@@ -130,10 +164,12 @@ def main() -> None:
         with connect(workers=n) as client:
             t_cluster = time.perf_counter() - start
             address = client.scheduler.address
-            start, cpu = time.perf_counter(), workers_cpu_s(client) + cpu_s()
+            own = cpu_s()                    # this process: the client and the scheduler
+            start, cpu = time.perf_counter(), workers_cpu_s(client) + own
             warm = filvtk.sweep(SUPERCOIL, tmp / "warm", scheduler=address,
                                 overrides=overrides, progress=False)
             t_warm = time.perf_counter() - start
+            own = cpu_s() - own
             cpu = workers_cpu_s(client) + cpu_s() - cpu
             (tmp / "tiny.toml").write_text(TINY)
             tiny = filvtk.sweep(tmp / "tiny.toml", tmp / "tiny", scheduler=address,
@@ -147,6 +183,11 @@ def main() -> None:
         "cluster_start_s": t_cluster, "sweep_on_running_cluster_s": t_warm,
         "ratio_on_running_cluster": t_serial / t_warm,
         "sweep_cores_used": cpu / t_warm,
+        "client_and_scheduler_cpu_s": own,
+        "sweep_cpu_s_per_point": cpu / len(warm.rows),
+        "serial_cpu_s_per_point": runs["cores_used"] * t_serial / len(warm.rows),
+        "one_core_cpu_s_per_point": one_core["cores_used"] * one_core["wall_s"]
+        / len(warm.rows),
         # the most a sweep of this CPU can give on these cores: serial wall / (CPU / cores)
         "ratio_bound": t_serial / (cpu / cores),
         "serial_one_core_s": one_core["wall_s"],
@@ -154,7 +195,8 @@ def main() -> None:
         "ratio_to_one_core_on_running_cluster": one_core["wall_s"] / t_warm,
         "point_wall_s": [r["wall_s"] for r in warm.rows],
         "statuses": sorted({r["status"] for r in end_to_end.rows + warm.rows}),
-        "target_ratio": 1.8, "meets_target": t_serial / t_e2e >= 1.8}
+        "target_ratio": 1.8, "meets_target": t_serial / t_e2e >= 1.8,
+        "command_line": cli}
     report["overhead"] = {
         "clover_points": overhead(warm, n),
         "tiny_points": {"points": len(tiny.rows), **overhead(tiny, n),
