@@ -94,6 +94,8 @@ def _nearest(xa: np.ndarray, xb: np.ndarray, shifts: list) -> tuple[float, int, 
                              np.ascontiguousarray(xb, dtype=float), np.array(shifts),
                              _closest.COARSE, _closest.FINE)
         return float(d), int(i), int(j), int(m)
+    from scipy.spatial import cKDTree  # here: scipy.spatial costs 0.5 s
+
     dist, idx = cKDTree(np.concatenate([xb + sh for sh in shifts])).query(xa, k=1)
     i = int(np.argmin(dist))
     return float(dist[i]), i, int(idx[i] % len(xb)), int(idx[i] // len(xb))
@@ -405,8 +407,6 @@ class VortexFilaments(Model):
 
     def _closest_pair(self, X: list):
         """(distance, filament a, point i, filament b, point j, image shift of b)."""
-        from scipy.spatial import cKDTree  # here: scipy.spatial costs 0.5 s
-
         best = (np.inf, 0, 0, 1, 0, np.zeros(3))
         for a in range(self.nf):
             for b in range(a + 1, self.nf):
