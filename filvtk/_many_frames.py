@@ -44,21 +44,25 @@ def _cell_rotations(moments, constant, scale, omega, q):
     ``constant`` (p,).
     """
     p, nf, n = moments.shape[0], moments.shape[1], moments.shape[2]
+    re, im = np.empty((p, n)), np.empty((p, n))
     for f in range(nf):
         s = scale[f]
         b0, b1 = s * omega[f] * constant[0], s * omega[f] * constant[1]
         b2 = s * omega[f] * constant[p - 1]
+        for r in range(p):                  # unit strides below: the main loop vectorizes
+            for j in range(n):
+                z = moments[r, f, j]
+                re[r, j] = z.real * s
+                im[r, j] = z.imag * s
         for j in range(n):
-            z1, z2 = moments[0, f, j], moments[1, f, j]
-            a10, a11, a12 = z1.real * s, z1.imag * s, b0
-            a20, a21, a22 = z2.real * s, z2.imag * s, b1
+            a10, a11, a12 = re[0, j], im[0, j], b0
+            a20, a21, a22 = re[1, j], im[1, j], b1
             if p == 2:                      # Omega = a1 - [a1, a2] / 12, [x, y] = -(x cross y)
                 w0 = a10 - (a12 * a21 - a11 * a22) * (1.0 / 12.0)
                 w1 = a11 - (a10 * a22 - a12 * a20) * (1.0 / 12.0)
                 w2 = a12 - (a11 * a20 - a10 * a21) * (1.0 / 12.0)
             else:
-                z3 = moments[p - 1, f, j]
-                a30, a31, a32 = z3.real * s, z3.imag * s, b2
+                a30, a31, a32 = re[p - 1, j], im[p - 1, j], b2
                 c10, c11, c12 = a12 * a21 - a11 * a22, a10 * a22 - a12 * a20, a11 * a20 - a10 * a21
                 y0, y1, y2 = 2.0 * a30 + c10, 2.0 * a31 + c11, 2.0 * a32 + c12
                 c20 = (a12 * y1 - a11 * y2) * (-1.0 / 60.0)

@@ -58,10 +58,11 @@ def _spectra(coef, k_odd, out):
     """out[0] = coef, out[1] = i k_odd coef: the spectra of psi and psi_alpha (coef (m,), the
     blocks of n = len(k_odd) coefficients of m / n filaments; out (2, m))."""
     n = k_odd.shape[0]
-    for j in range(coef.shape[0]):
-        c, k = coef[j], k_odd[j % n]
-        out[0, j] = c
-        out[1, j] = complex(-k * c.imag, k * c.real)
+    for b in range(0, coef.shape[0], n):
+        for j in range(n):
+            c, k = coef[b + j], k_odd[j]
+            out[0, b + j] = c
+            out[1, b + j] = complex(-k * c.imag, k * c.real)
 
 
 def _sources(both, inv_n, ds, w, psi, ps, a2, out):
@@ -82,9 +83,10 @@ def _antiderivative_spectrum(hat, inv_k, out):
     """out = hat * (i inv_k): the spectrum of the antiderivative (inv_k = Im 1/(ik)); hat and
     out (m,), blocks of n = len(inv_k) coefficients."""
     n = inv_k.shape[0]
-    for j in range(hat.shape[0]):
-        h, c = hat[j], inv_k[j % n]
-        out[j] = complex(-h.imag * c, h.real * c)
+    for b in range(0, hat.shape[0], n):
+        for j in range(n):
+            h, c = hat[b + j], inv_k[j]
+            out[b + j] = complex(-h.imag * c, h.real * c)
 
 
 def _covariant_symbol(k, scale, wbar, out):
