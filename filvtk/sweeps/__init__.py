@@ -24,6 +24,7 @@ from __future__ import annotations
 import contextlib
 import shutil
 import sys
+import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -138,6 +139,7 @@ def sweep(path: str | Path, out: str | Path | None = None, *, scheduler: str | N
         dask.distributed is not installed.
     """
     from .engine import Connecting, require_dask
+    from .plot import plottable
     from .spec import load_sweep, validate
 
     require_dask()
@@ -150,10 +152,41 @@ def sweep(path: str | Path, out: str | Path | None = None, *, scheduler: str | N
         # a fresh sweep starts its cluster now, while the other points are validated
         early = None if resume else stack.enter_context(Connecting(scheduler, workers))
         hashes += validate(plan, plan.points[1:])
+        if plottable(plan):                          # matplotlib, while the points run
+            _Thread(_import_matplotlib)
         result = _run(plan, out, hashes, resume, overwrite, progress,
                       lambda: early or stack.enter_context(Connecting(scheduler, workers)))
-    result.phase = _phase(result.out, plan, result.rows)
+        phase = _Thread(_phase, result.out, plan, result.rows)   # while the cluster closes
+    result.phase = phase.result()
     return result
+
+
+class _Thread(threading.Thread):
+    """``fn(*args)`` in a thread started at once; :meth:`result` waits for it and returns its
+    value, or raises what it raised."""
+
+    def __init__(self, fn, *args):
+        super().__init__(daemon=True, name="filvtk-sweep")
+        self._call, self._value, self._error = (fn, args), None, None
+        self.start()
+
+    def run(self) -> None:
+        fn, args = self._call
+        try:
+            self._value = fn(*args)
+        except BaseException as err:      # noqa: B036 (raised in the caller's thread)
+            self._error = err
+
+    def result(self):
+        self.join()
+        if self._error is not None:
+            raise self._error
+        return self._value
+
+
+def _import_matplotlib() -> None:
+    import matplotlib.backends.backend_agg  # noqa: F401
+    import matplotlib.figure  # noqa: F401
 
 
 def _run(plan, out: Path, hashes, resume, overwrite, progress, connection) -> SweepResult:
