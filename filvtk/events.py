@@ -230,6 +230,7 @@ class ProgressBar(Callback):
 
     def __init__(self, desc: str, file=None):
         self.desc, self.file, self.bar = desc, file, None
+        self._drawn = False
 
     def on_start(self, progress: Progress) -> None:
         from tqdm import tqdm
@@ -237,6 +238,7 @@ class ProgressBar(Callback):
         self.bar = tqdm(total=progress.total, initial=progress.step, unit="step",
                         file=self.file or sys.stderr, desc=self.desc, dynamic_ncols=True,
                         leave=False)
+        self._drawn = False
 
     def on_progress(self, progress: Progress) -> None:
         bar = self.bar
@@ -245,6 +247,9 @@ class ProgressBar(Callback):
         bar.set_postfix_str(f"t={progress.time:.4g}/{progress.end:g} dt={progress.dt:.3g}",
                             refresh=False)
         bar.update(progress.step - bar.n)
+        if not self._drawn:            # the first block: drawn now, however soon it came (tqdm
+            self._drawn = True         # draws at most every 0.1 s, and the run may be stopped)
+            bar.refresh()
 
     def on_end(self, progress: Progress, status: str, message: str) -> None:
         if self.bar is not None:
