@@ -12,7 +12,22 @@ import numpy as np
 
 from .jit import Kernel
 
-__all__ = ["FRAMES", "frames_loops"]
+__all__ = ["FRAMES", "ROTATION", "frames_loops", "rotation"]
+
+
+def rotation(q0, q1, q2, q3):
+    """The rotation matrix (r00, r01, ..., r22, by rows) of the unit quaternion (q0, q1, q2, q3)
+    (compiled: :data:`ROTATION`, called by the compiled prefix products)."""
+    return (q0 * q0 + q1 * q1 - q2 * q2 - q3 * q3, 2.0 * (q1 * q2 - q0 * q3),
+            2.0 * (q1 * q3 + q0 * q2), 2.0 * (q1 * q2 + q0 * q3),
+            q0 * q0 - q1 * q1 + q2 * q2 - q3 * q3, 2.0 * (q2 * q3 - q0 * q1),
+            2.0 * (q1 * q3 - q0 * q2), 2.0 * (q2 * q3 + q0 * q1),
+            q0 * q0 - q1 * q1 - q2 * q2 + q3 * q3)
+
+
+#: the compiled :func:`rotation`; ``_rotation`` is the name the loops call it by
+ROTATION = Kernel(rotation)
+_rotation = rotation
 
 
 def frames_loops(moments, frames0, out):
@@ -49,15 +64,7 @@ def frames_loops(moments, frames0, out):
             t = np.sqrt(w[0] * w[0] + w[1] * w[1] + w[2] * w[2]) + 1e-300
             sn = np.sin(0.5 * t) / t
             q0, q1, q2, q3 = np.cos(0.5 * t), -w[2] * sn, w[1] * sn, -w[0] * sn
-            r00 = q0 * q0 + q1 * q1 - q2 * q2 - q3 * q3
-            r01 = 2.0 * (q1 * q2 - q0 * q3)
-            r02 = 2.0 * (q1 * q3 + q0 * q2)
-            r10 = 2.0 * (q1 * q2 + q0 * q3)
-            r11 = q0 * q0 - q1 * q1 + q2 * q2 - q3 * q3
-            r12 = 2.0 * (q2 * q3 - q0 * q1)
-            r20 = 2.0 * (q1 * q3 - q0 * q2)
-            r21 = 2.0 * (q2 * q3 + q0 * q1)
-            r22 = q0 * q0 - q1 * q1 - q2 * q2 + q3 * q3
+            r00, r01, r02, r10, r11, r12, r20, r21, r22 = _rotation(q0, q1, q2, q3)
             for c in range(3):
                 f0, f1, f2 = out[f, j, 0, c], out[f, j, 1, c], out[f, j, 2, c]
                 out[f, j + 1, 0, c] = r00 * f0 + r01 * f1 + r02 * f2
@@ -65,4 +72,4 @@ def frames_loops(moments, frames0, out):
                 out[f, j + 1, 2, c] = r20 * f0 + r21 * f1 + r22 * f2
 
 
-FRAMES = Kernel(frames_loops)
+FRAMES = Kernel(frames_loops, calls={"_rotation": ROTATION})

@@ -15,12 +15,14 @@ from __future__ import annotations
 
 import numpy as np
 
+from ._frame_loops import ROTATION, rotation
 from .jit import Kernel
 from .spectral import PlanOwner, planned
 
 __all__ = ["ManyFrames"]
 
 TWO_PI = 2.0 * np.pi
+_rotation = rotation          # the compiled ROTATION inside the compiled loops (jit.Kernel)
 
 
 def _moment_spectra(spectrum, phases, out):
@@ -106,15 +108,7 @@ def _frame_products(q, frames0, out, tangents):
                 sn = np.sin(0.5 * t) / t
                 q0, q1 = np.cos(0.5 * t), -q[7, f, j] * sn
                 q2, q3 = q[6, f, j] * sn, -q[5, f, j] * sn
-            r00 = q0 * q0 + q1 * q1 - q2 * q2 - q3 * q3
-            r01 = 2.0 * (q1 * q2 - q0 * q3)
-            r02 = 2.0 * (q1 * q3 + q0 * q2)
-            r10 = 2.0 * (q1 * q2 + q0 * q3)
-            r11 = q0 * q0 - q1 * q1 + q2 * q2 - q3 * q3
-            r12 = 2.0 * (q2 * q3 - q0 * q1)
-            r20 = 2.0 * (q1 * q3 - q0 * q2)
-            r21 = 2.0 * (q2 * q3 + q0 * q1)
-            r22 = q0 * q0 - q1 * q1 - q2 * q2 + q3 * q3
+            r00, r01, r02, r10, r11, r12, r20, r21, r22 = _rotation(q0, q1, q2, q3)
             g00, g10, g20 = (r00 * g00 + r01 * g10 + r02 * g20, r10 * g00 + r11 * g10 + r12 * g20,
                              r20 * g00 + r21 * g10 + r22 * g20)
             g01, g11, g21 = (r00 * g01 + r01 * g11 + r02 * g21, r10 * g01 + r11 * g11 + r12 * g21,
@@ -145,7 +139,8 @@ def _points(F, X0, shifts, out):
 
 _KERNELS = {name: Kernel(fn) for name, fn in (
     ("moment_spectra", _moment_spectra), ("antiderivative", _antiderivative), ("points", _points),
-    ("rotations", _cell_rotations), ("products", _frame_products))}
+    ("rotations", _cell_rotations))}
+_KERNELS["products"] = Kernel(_frame_products, calls={"_rotation": ROTATION})
 
 
 class ManyFrames(PlanOwner):

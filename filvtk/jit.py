@@ -65,6 +65,9 @@ class Kernel:
     fn : the function, in the subset of Python that numba compiles (``nopython`` mode)
     fastmath : numba's floating-point flags (e.g. ``{"reassoc", "contract"}`` to let a
         reduction vectorize); none by default
+    calls : the other kernels ``fn`` calls, by the global name it calls them by: compiled
+        first, and that name of ``fn``'s module then refers to the compiled one (a compiled
+        loop calls only compiled functions; the module binds the name to the plain function)
 
     ``kernel.get()`` returns the compiled function, or None when the numpy code is to run;
     callers fetch it once (at construction, or per call: about 0.1 us) and fall back on None.
@@ -72,9 +75,10 @@ class Kernel:
     numpy code, and does not raise), which also lets the loops vectorize.
     """
 
-    def __init__(self, fn, fastmath=None):
+    def __init__(self, fn, fastmath=None, calls=None):
         self.fn = fn
         self.fastmath = set(fastmath or ())
+        self.calls = dict(calls or {})
         self._compiled = None
 
     def get(self):
@@ -84,6 +88,8 @@ class Kernel:
         if self._compiled is None:
             import numba
 
+            for name, kernel in self.calls.items():
+                self.fn.__globals__[name] = kernel.get()
             self._compiled = numba.njit(cache=True, nogil=True, error_model="numpy",
                                         fastmath=self.fastmath or False)(self.fn)
         return self._compiled

@@ -97,8 +97,9 @@ def _covariant_symbol(k, scale, wbar, out):
 
 
 _BASE, _SOURCES, _SYMBOL = Kernel(_base_rates), Kernel(_sources), Kernel(_covariant_symbol)
-_BASE_JIT = _BASE.get()          # called by _rates (a compiled function calls compiled ones)
-_RATES, _SPECTRA, _ANTI = Kernel(_rates), Kernel(_spectra), Kernel(_antiderivative_spectrum)
+_BASE_JIT = _base_rates          # the compiled _BASE inside _rates (jit.Kernel's calls)
+_RATES = Kernel(_rates, calls={"_BASE_JIT": _BASE})
+_SPECTRA, _ANTI = Kernel(_spectra), Kernel(_antiderivative_spectrum)
 
 
 def _normal_part(v, frames, out):
