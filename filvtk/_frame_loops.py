@@ -1,7 +1,8 @@
 """The frames of closed curves as one sequential compiled loop (numba, :mod:`filvtk.jit`).
 
-:func:`filvtk.curve.frames_and_points` (``compiled=True``, the rod) calls :data:`FRAMES` when
-numba is installed and keeps the numpy code (the odd-even scan of batched products) otherwise;
+:func:`filvtk.curve.frames_and_points` (``compiled=True``, the rod) calls :data:`POINTS` (the
+Magnus moments, :data:`FRAMES` and the antiderivative of the tangent in one compiled call, its
+transforms numpy's FFT through rocket-fft) when numba is installed and keeps the numpy code (the odd-even scan of batched products) otherwise;
 :func:`filvtk.curve.reconstruct_many` (the vortex model) has its own two-pass form of the same
 loop (:mod:`filvtk._many_frames`).  Imports only numpy.
 """
@@ -12,7 +13,7 @@ import numpy as np
 
 from .jit import Kernel
 
-__all__ = ["FRAMES", "ROTATION", "frames_loops", "rotation"]
+__all__ = ["FRAMES", "POINTS", "ROTATION", "frames_loops", "points_loops", "rotation"]
 
 
 def rotation(q0, q1, q2, q3):
@@ -73,3 +74,45 @@ def frames_loops(moments, frames0, out):
 
 
 FRAMES = Kernel(frames_loops, calls={"_rotation": ROTATION})
+
+
+def points_loops(scale, psi, omega, frame0, x0, phases, inv_ikr):
+    """(X (N, 3), frames (N, 3, 3)) of one closed curve, as the numpy code of
+    :func:`filvtk.curve.frames_and_points` computes them, in one compiled call: the Magnus
+    moments of the generator scale (psi.real, psi.imag, omega) by FFT phases (``phases`` of
+    :func:`filvtk.curve._moment_phases`), :func:`frames_loops`, and X = x0 + the periodic
+    antiderivative of the tangent (``inv_ikr``: the grid's 1/(ik), real-FFT half)."""
+    n, m, p = psi.shape[0], phases.shape[1], phases.shape[0]
+    g = np.empty((3, n))
+    for k in range(n):
+        g[0, k] = psi[k].real * scale
+        g[1, k] = psi[k].imag * scale
+        g[2, k] = omega * scale
+    gh = np.fft.rfft(g)
+    spectra = np.empty((p, 3, m), dtype=np.complex128)
+    for i in range(p):
+        for r in range(3):
+            for k in range(m):
+                spectra[i, r, k] = gh[r, k] * phases[i, k]
+    moments = np.fft.irfft(spectra, n)
+    frames = np.empty((1, n, 3, 3))
+    _frames(moments.reshape((p, 1, 3, n)), frame0.reshape((1, 3, 3)), frames)
+    tangent = np.empty((3, n))
+    for j in range(n):
+        for c in range(3):
+            tangent[c, j] = frames[0, j, 0, c]
+    th = np.fft.rfft(tangent)
+    for r in range(3):
+        for k in range(m):
+            th[r, k] = th[r, k] * (inv_ikr[k] * scale)
+    f = np.fft.irfft(th, n)
+    X = np.empty((n, 3))
+    for j in range(n):
+        for c in range(3):
+            X[j, c] = (f[c, j] - f[c, 0]) + x0[c]
+    return X, frames[0]
+
+
+#: the compiled :func:`frames_loops`; ``_frames`` is the name :func:`points_loops` calls it by
+_frames = frames_loops
+POINTS = Kernel(points_loops, calls={"_frames": FRAMES})

@@ -23,7 +23,7 @@ from functools import lru_cache
 
 import numpy as np
 
-from ._frame_loops import FRAMES
+from ._frame_loops import FRAMES, POINTS
 from ._many_frames import ManyFrames
 from .spectral import Grid, irfft, rfft
 
@@ -610,21 +610,21 @@ def frames_and_points(L: float, psi: np.ndarray, omega, frame0, X0, order: int =
     """(X, frame) of a closed curve as :func:`reconstruct` gives them, without its closure
     diagnostics (the per-step path of a model: ``psi`` complex (N,), order 4 by default).
 
-    ``compiled``: with numba, the rotations and their prefix product as one sequential
-    compiled loop (:func:`filvtk._frame_loops.frames_loops`; equal to the scan to rounding,
-    not bitwise; a uniform ``omega`` only); without numba, or False, the numpy code (bitwise
+    ``compiled``: with numba, the whole reconstruction as one compiled call, the rotations and
+    their prefix product one sequential loop (:func:`filvtk._frame_loops.points_loops`; equal
+    to the scan to rounding, not bitwise; a uniform ``omega`` only); without numba, or False, the numpy code (bitwise
     as before).
     """
-    kernel = FRAMES.get() if compiled else None
+    kernel = POINTS.get() if compiled else None
     if kernel is None:
         X, frame, _, _ = _integrate(L, psi, omega, frame0, X0, order)
         return X, frame
-    n, scale, moments = _moments(L, psi, omega, order)
-    frame = np.empty((1, n, 3, 3))
-    kernel(moments[:, None], np.ascontiguousarray(frame0, dtype=float)[None], frame)
-    frame = frame[0]
-    F, _ = cached_grid(n).antideriv(frame[:, 0, :].T, scale=scale)
-    return F.T + X0, frame
+    if order not in _MOMENT_WEIGHTS:
+        raise ValueError(f"Magnus order must be 4 or 6, got {order!r}")
+    n = psi.shape[-1]
+    return kernel(L / TWO_PI, psi, float(omega), np.ascontiguousarray(frame0, dtype=float),
+                  np.ascontiguousarray(X0, dtype=float), _moment_phases(n, order),
+                  cached_grid(n)._inv_ikr)
 
 
 def _moments(L, psi, omega, order):

@@ -7,8 +7,11 @@ code, which is what runs without numba (ParaView's Python, a platform without a 
 and what the tests compare the compiled kernels with.  The two agree to rounding (the compiled
 loops sum in another order), not bitwise.
 
-``FILVTK_JIT=numpy`` forces the numpy code, ``FILVTK_JIT=numba`` requires numba (an
-ImportError if it is missing); unset, numba is used when it can be imported.  numba itself is
+The compiled loops may call ``numpy.fft`` (the rod's tension solve does): rocket-fft, part of
+the same extra, makes numpy's own FFT (pocketfft, bitwise numpy's) callable in numba, so a
+whole solve with its transforms is one compiled call.  ``FILVTK_JIT=numpy`` forces the numpy
+code, ``FILVTK_JIT=numba`` requires numba and rocket-fft (a SceneError naming the one that is
+missing); unset, the kernels are compiled when both can be imported.  numba itself is
 imported only when a kernel is first used, and every kernel is compiled once per machine and
 then loaded from numba's on-disk cache (``__pycache__`` beside the module, or
 ``NUMBA_CACHE_DIR``).  A value of ``FILVTK_JIT`` it does not allow is a
@@ -38,7 +41,12 @@ def _choose() -> bool:
     if wanted == "numba" and not found:
         raise SceneError("numba is not installed: pip install 'filvtk[jit]', or unset it",
                          key="FILVTK_JIT (environment)", value=os.environ["FILVTK_JIT"])
-    return found
+    fft = importlib.util.find_spec("rocket_fft") is not None     # numpy.fft inside kernels
+    if wanted == "numba" and not fft:
+        raise SceneError("rocket-fft (numpy's FFT in numba) is not installed: pip install "
+                         "'filvtk[jit]', or unset it", key="FILVTK_JIT (environment)",
+                         value=os.environ["FILVTK_JIT"])
+    return found and fft
 
 
 _ENABLED: bool | None = None           # chosen on first use, not at import

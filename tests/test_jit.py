@@ -193,13 +193,15 @@ def test_without_numba_installed_the_numpy_code_runs_bitwise():
 
 
 @pytest.mark.parametrize("value, absent, says", [
-    ("fast", False, "allowed values are 'numba', 'numpy' or unset (numba when installed)"),
-    ("numba", True, "numba is not installed: pip install 'filvtk[jit]', or unset it"),
+    ("fast", None, "allowed values are 'numba', 'numpy' or unset (numba when installed)"),
+    ("numba", "numba", "numba is not installed: pip install 'filvtk[jit]', or unset it"),
+    ("numba", "rocket_fft", "rocket-fft (numpy's FFT in numba) is not installed: pip install "
+                            "'filvtk[jit]', or unset it"),
 ])
 def test_a_bad_filvtk_jit_is_one_line_and_exit_2(value, absent, says):
     """FILVTK_JIT is read where the first model is built: a value it does not allow (or numba
-    asked for where it is missing) is exit 2 with one line naming the variable, no traceback."""
-    code = (("import sys; sys.modules['numba'] = None\n" if absent else "")
+    asked for where it or rocket-fft is missing) is exit 2 with one line naming the variable, no traceback."""
+    code = ((f"import sys; sys.modules[{absent!r}] = None\n" if absent else "")
             + "import sys; from filvtk.cli import main; sys.exit(main(sys.argv[1:]))\n")
     proc = subprocess.run([sys.executable, "-c", code, "validate",
                            str(ROOT / "examples" / "thesis_curve.toml")],

@@ -86,6 +86,34 @@ def test_compiled_tension_solves_the_tension_problem(monkeypatch):
 
 
 @needs_numba
+def test_compiled_tension_extrapolates_and_stores_its_history_as_numpy(monkeypatch):
+    """A sequence of solves in time (the warm start extrapolates the last three solutions,
+    a repeated time replaces the newest one): the compiled solve's iterations, solutions and
+    history are the numpy solver's (to rounding)."""
+    from filvtk.models.tension import TensionSolver
+    from filvtk.spectral import Grid
+
+    n = 128
+    a = Grid(n).alpha
+    compiled, reference = TensionSolver(Grid(n), 5.0), TensionSolver(Grid(n), 5.0)
+    monkeypatch.setattr(reference, "_fast", None)
+    iterations = []
+    for t in (0.1, 0.2, 0.3, 0.4, 0.4, 0.5, None, 0.7):
+        s = 0.0 if t is None else t
+        v = 1.0 + 0.5 * np.cos(3 * a + s) ** 2
+        rhs = np.sin(2 * a - s) + 0.3 * np.cos(5 * a)
+        out = [solver.solve(v, rhs.copy(), t, store=True) for solver in (compiled, reference)]
+        for (x, x_s), (x0, x_s0) in [out]:
+            assert np.abs(x - x0).max() < 1e-12 * np.abs(x0).max()
+            assert np.abs(x_s - x_s0).max() < 1e-12 * np.abs(x_s0).max()
+        assert compiled.iterations == reference.iterations
+        iterations.append(compiled.iterations)
+        assert np.abs(compiled.history - reference.history).max() < 1e-12
+        np.testing.assert_array_equal(compiled.times, reference.times)
+    assert min(iterations[3:6]) < max(iterations[:2])     # the extrapolated guess is better
+
+
+@needs_numba
 def test_compiled_frames_and_points_match_numpy():
     from filvtk import curve
 

@@ -1,8 +1,9 @@
 """Compiled pointwise terms of the Kirchhoff rod (numba, :mod:`filvtk.jit`).
 
 :class:`RodKernels` evaluates :meth:`filvtk.models.rod.Rod.head`, ``force_terms`` and ``tail``
-with the same formulas, the pointwise work between the FFTs as a few fused loops instead of
-about a hundred numpy calls (the rod's step at N = 256 is per-call overhead).  The results
+with the same formulas, each one compiled call: the pointwise work between the FFTs as a few
+fused loops and the FFTs themselves (numpy's, through rocket-fft) inside, instead of about a
+hundred numpy calls (the rod's step at N = 256 is per-call overhead).  The results
 agree with the numpy code to rounding (the loops associate some products differently, e.g.
 numpy's complex multiply uses fused multiply-adds); the rod keeps its numpy code, which runs
 without numba and which ``tests/test_jit.py`` compares these with.
@@ -10,11 +11,14 @@ without numba and which ``tests/test_jit.py`` compares these with.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from .. import jit
 from ..jit import Kernel
-from ..spectral import PlanOwner, planned
+from ..spectral import PlanOwner
+from .tension import SOLVE, _solve
 
 __all__ = ["RodKernels", "available"]
 
@@ -148,34 +152,129 @@ def _stiff(ks, shift, a, c_wbar, eta1, nyq4, out):
         out[n // 2] = nyq4
 
 
+#: rows of the head's complex and real buffers (:class:`RodKernels`), in the order of the
+#: head tuple (wbar, a float, after psi; dpsi three rows, d1 its first)
+_C_ROWS = ("omega_hat", "slaving", "psi_g", "cphase", "psi", "ik", "dpsi", "dpsi2", "dpsi3",
+           "cpsi", "e", "es")
+_R_ROWS = ("omega", "omega_s", "omega_ss", "zeta", "kappa2", "b", "rhs")
+
+
+def _head(u, ps, om, sl, m_omega, iks, inyq, turn_twist, A, C, cb, rb):
+    """Rod.head as one compiled call, its three transforms inside (numpy's FFT): the fields
+    into the rows of cb (complex) and rb (real) named by _C_ROWS and _R_ROWS; returns wbar."""
+    n = m_omega.shape[1]
+    omega_hat, slaving, psi_g, cphase, psi, ik = cb[0], cb[1], cb[2], cb[3], cb[4], cb[5]
+    dpsi, cpsi, e, es = cb[6:9], cb[9], cb[10], cb[11]
+    omega, omega_s, omega_ss, zeta = rb[0], rb[1], rb[2], rb[3]
+    b4 = np.empty((4, n), dtype=np.complex128)
+    for k in range(n):
+        omega_hat[k], slaving[k] = u[om + k], u[sl + k]
+        b4[0, k] = u[ps + k]
+        for r in range(3):
+            b4[r + 1, k] = omega_hat[k] * m_omega[r, k]
+    a = np.fft.ifft(b4)
+    for k in range(n):
+        omega[k], omega_s[k] = a[1, k].real, a[1, k].imag
+        omega_ss[k], zeta[k] = a[2, k].real, a[3, k].real
+    _shape(a, slaving, psi_g, cphase, psi)
+    wbar = omega_hat[0].real / n
+    d = np.empty((3, n), dtype=np.complex128)
+    _derivatives(np.fft.fft(psi), iks, inyq, wbar - turn_twist, ik, d)
+    dpsi[:] = np.fft.ifft(d)
+    _moments(psi, dpsi, omega, omega_s, A, C, cpsi, rb[4], e, es, rb[5], rb[6])
+    return wbar
+
+
+def _force_terms(frames, force, filt, ik, iks):
+    """Rod.force_terms as one compiled call: the filtered g_perp, g_T, D g_perp, d_s g_T."""
+    n = force.shape[0]
+    g = np.empty((2, n), dtype=np.complex128)
+    _components(frames, force, g)
+    out = np.empty((4, n), dtype=np.complex128)
+    _filtered(np.fft.fft(g), filt, ik, iks, out)
+    return np.fft.ifft(out)
+
+
+def _tail(dpsi, psi, cpsi, e, es, kappa2, rhs, b, omega_ss, gg, forced, A, C, e1, spin, ik,
+          m_wi, inv_ks, m_zeta, cphase, psi_g, slaving, zeta, coef, tau, t, store, history,
+          times, ks2, iks_r, weights, tol2, max_iter):
+    """Rod.tail as one compiled call: the force terms in the tension's right-hand side, the
+    tension solve (:func:`filvtk.models.tension._solve` on the solver's arrays, its history
+    updated in place) and the rest, its transforms inside: (lam, q, w, c, theta, omega_t^,
+    psig_t^, slaving_t, CG iterations), new arrays."""
+    n = psi.shape[0]
+    if forced:
+        _forced_rhs(rhs, cpsi, gg)
+    lam, lam_s, iterations = _solve(kappa2, rhs, t, store, history, times, ks2, iks_r, weights,
+                                    tol2, max_iter)
+    q, c = np.empty(n, dtype=np.complex128), np.empty(n, dtype=np.complex128)
+    w = np.empty(n)
+    src = np.empty((3, n), dtype=np.complex128)
+    _velocities(dpsi, psi, cpsi, e, es, lam, lam_s, b, omega_ss, gg, forced, A, C, e1, spin,
+                q, w, c, src)
+    hats = np.fft.fft(src)
+    _spins(hats, ik, m_wi, inv_ks, m_zeta, src)
+    z = np.fft.ifft(src)
+    theta, slaving_t = np.empty(n), np.empty(n, dtype=np.complex128)
+    rate = np.empty(n, dtype=np.complex128)
+    _curvature_rate(z, cphase, psi_g, psi, e, dpsi[0], slaving, zeta, A, coef, tau, theta,
+                    slaving_t, rate)
+    return lam, q, w, c, theta, hats[1].copy(), np.fft.fft(rate), slaving_t, iterations
+
+
+def _rates(u, ps, om, sl, ichi, fr, sigma, psig_t_hat, filt, omega_hat, half_sigma_omega,
+           omega_t_hat, slaving_t, chi_rate, c0, q0, w0, out):
+    """Rod.rates into out (the rod's layout): f = u_t - sigma u of psi and omega (filtered),
+    the slaving rate, chi0's rate chi_rate and the base frame's and point's rates (compiled)."""
+    n = sigma.shape[0]
+    for k in range(n):
+        out[ps + k] = (psig_t_hat[k] - sigma[k] * u[ps + k]) * filt[k]
+        mirror = (omega_hat[k] + omega_hat[(n - k) % n].conjugate()) * half_sigma_omega[k]
+        out[om + k] = (omega_t_hat[k] - mirror) * filt[k]
+        out[sl + k] = slaving_t[k]
+    out[ichi] = chi_rate
+    a, b, qr, qi = c0.real, c0.imag, q0.real, q0.imag
+    for j in range(3):                     # rows T_t, U_t, V_t, X_t of base_rates (theta0 = 0)
+        t, un, v = u[fr + j].real, u[fr + 3 + j].real, u[fr + 6 + j].real
+        out[fr + j] = a * un + b * v
+        out[fr + 3 + j] = -a * t
+        out[fr + 6 + j] = -b * t
+        out[fr + 9 + j] = w0 * t + qr * un + qi * v
+
+
 _SHAPE, _DERIVS, _MOMENTS = Kernel(_shape), Kernel(_derivatives), Kernel(_moments)
 _COMPONENTS, _FILTERED, _FORCED = Kernel(_components), Kernel(_filtered), Kernel(_forced_rhs)
 _VELOCITIES, _SPINS, _RATE = Kernel(_velocities), Kernel(_spins), Kernel(_curvature_rate)
-_STIFF = Kernel(_stiff)
+_STIFF, _RATES = Kernel(_stiff), Kernel(_rates)
+_HEAD = Kernel(_head, calls={"_shape": _SHAPE, "_derivatives": _DERIVS, "_moments": _MOMENTS})
+_FORCE_TERMS = Kernel(_force_terms, calls={"_components": _COMPONENTS, "_filtered": _FILTERED})
+_TAIL = Kernel(_tail, calls={"_velocities": _VELOCITIES, "_spins": _SPINS,
+                             "_curvature_rate": _RATE, "_forced_rhs": _FORCED, "_solve": SOLVE})
 
 
 class RodKernels(PlanOwner):
-    """Rod.head, force_terms and tail of one rod with their pointwise work compiled (the
-    same formulas and returns), the kernels writing into and reading from FFT plans of this
-    rod's own (:func:`filvtk.spectral.planned`, ``private``: their buffers live until the
-    rod's next evaluation; what the evaluation returns is copied out of them; a copy of the
-    rod makes its own)."""
+    """Rod.head, force_terms and tail of one rod, each one compiled call with its transforms
+    inside (numpy's FFT in numba through rocket-fft; the same formulas and returns), the tail
+    with the tension solve on the rod's solver's arrays.  The head's fields live in buffers of
+    this rod's own (no array made or returned per call: 18 arrays cost numba ~10 us to box),
+    valid until the rod's next evaluation; the rates and fields made from them are new arrays
+    (a copy of the rod makes its own buffers)."""
 
     def __init__(self, rod):
         self.rod = rod
-        self.k = [k.get() for k in (_SHAPE, _DERIVS, _MOMENTS, _COMPONENTS, _FILTERED,
-                                    _FORCED, _VELOCITIES, _SPINS, _RATE)]
-        self.plan = self._fresh()["plan"]
+        self.head_k, self.force_k, self.tail_k = _HEAD.get(), _FORCE_TERMS.get(), _TAIL.get()
+        self.rates_k = _RATES.get()
+        vars(self).update(self._fresh())
 
     def _fresh(self) -> dict:
         n = self.rod.grid.n
-        plan = {name: planned(kind, (rows, n), private=True) if rows else
-                planned(kind, (n,), private=True)
-                for name, kind, rows in (("a", "ifft", 4), ("psi", "fft", 0), ("d", "ifft", 3),
-                                         ("g", "fft", 2), ("gg", "ifft", 4), ("c", "fft", 3),
-                                         ("z", "ifft", 3), ("t", "fft", 0))}
-        plan["g"][1][:] = 0.0                        # g_T is real: its imaginary part stays 0
-        return {"plan": plan}
+        cb, rb = np.zeros((len(_C_ROWS), n), dtype=complex), np.zeros((len(_R_ROWS), n))
+        c, r = dict(zip(_C_ROWS, cb, strict=True)), dict(zip(_R_ROWS, rb, strict=True))
+        before = (c["omega_hat"], r["omega"], r["omega_s"], r["omega_ss"], r["zeta"],
+                  c["slaving"], c["psi_g"], c["cphase"], c["psi"])
+        after = (c["ik"], cb[6:9], c["dpsi"], c["cpsi"], r["kappa2"], c["e"], c["es"], r["b"],
+                 r["rhs"])
+        return {"_cb": cb, "_rb": rb, "_before": before, "_after": after}
 
     def sigma_psi(self, wbar: float) -> np.ndarray:
         """Rod._sigma_psi's symbol at <omega> = wbar (a new array)."""
@@ -186,61 +285,37 @@ class RodKernels(PlanOwner):
         return out
 
     def head(self, u: np.ndarray) -> tuple:
-        rod, n, plan = self.rod, self.rod.grid.n, self.plan
-        shape, derivs, moments = self.k[:3]
-        omega_hat = u[rod._om]
-        run, b4 = plan["a"]
-        b4[0] = u[rod._ps]
-        np.multiply(omega_hat, rod._m_omega, out=b4[1:])
-        a = run()
-        omega, omega_s, omega_ss, zeta = a[1].real, a[1].imag, a[2].real, a[3].real
-        slaving = u[rod._sl]
-        psi_g, cphase, psi = (np.empty(n, dtype=complex) for _ in range(3))
-        shape(a, slaving, psi_g, cphase, psi)
-        wbar = omega_hat[0].real / n
-        ik = np.empty(n, dtype=complex)
-        run, source = plan["psi"]
-        source[:] = psi
-        run_d, source_d = plan["d"]
-        derivs(run(), rod._iks, rod._inyq, wbar - rod._turn_twist, ik, source_d)
-        dpsi = run_d()
-        cpsi, e, es = (np.empty(n, dtype=complex) for _ in range(3))
-        kappa2, b, rhs = np.empty(n), np.empty(n), np.empty(n)
-        moments(psi, dpsi, omega, omega_s, rod.A, rod.C, cpsi, kappa2, e, es, b, rhs)
-        return (omega_hat, omega, omega_s, omega_ss, zeta, slaving, psi_g, cphase, psi, wbar,
-                ik, dpsi, dpsi[0], cpsi, kappa2, e, es, b, rhs)
+        rod = self.rod
+        wbar = self.head_k(u, rod._ps.start, rod._om.start, rod._sl.start, rod._m_omega,
+                           rod._iks, rod._inyq, rod._turn_twist, rod.A, rod.C, self._cb, self._rb)
+        return self._before + (wbar,) + self._after
 
     def force_terms(self, force: np.ndarray, frames: np.ndarray, head: tuple) -> np.ndarray:
         """The filtered g_perp, g_T, D g_perp, d_s g_T as one (4, N) complex array."""
-        rod, plan = self.rod, self.plan
-        run, source = plan["g"]
-        self.k[3](frames, np.ascontiguousarray(force), source)
-        run_gg, source_gg = plan["gg"]
-        self.k[4](run(), rod._filter, head[10], rod._iks, source_gg)
-        return run_gg()
+        rod = self.rod
+        return self.force_k(frames, np.ascontiguousarray(force), rod._filter, head[10], rod._iks)
 
     def tail(self, u, t, store, head, gg, parts):
-        rod, n, plan = self.rod, self.rod.grid.n, self.plan
+        rod, tension = self.rod, self.rod.tension
         (omega_hat, omega, omega_s, omega_ss, zeta, slaving, psi_g, cphase, psi, wbar, ik, dpsi,
          d1, cpsi, kappa2, e, es, b, rhs) = head
         forced = gg is not None
-        if forced:
-            self.k[5](rhs, cpsi, gg)
-        else:
-            gg = dpsi                               # not read
-        lam, lam_s = rod.tension.solve(kappa2, rhs, t, store)
-        q, c = np.empty(n, dtype=complex), np.empty(n, dtype=complex)
-        w = np.empty(n)
-        run, source = plan["c"]
-        self.k[6](dpsi, psi, cpsi, e, es, lam, lam_s, b, omega_ss, gg, forced, rod.A, rod.C,
-                  rod.eta1, rod.C / rod.eta2, q, w, c, source)
-        hats = run()
-        run, source = plan["z"]
-        self.k[7](hats, ik, rod._m_wi, rod._inv_ks, rod._m_zeta, source)
-        z = run()
-        theta, slaving_t = np.empty(n), np.empty(n, dtype=complex)
-        run, source = plan["t"]
-        self.k[8](z, cphase, psi_g, psi, e, d1, slaving, zeta, rod.A, rod._slaving, rod._tau,
-                  theta, slaving_t, source)
-        return (psi, omega.copy(), omega_hat, omega_s.copy(), wbar, kappa2, q, w, c, lam, parts,
-                theta, hats[1].copy(), run().copy(), slaving_t)
+        lam, q, w, c, theta, omega_t_hat, psig_t_hat, slaving_t, tension.iterations = \
+            self.tail_k(dpsi, psi, cpsi, e, es, kappa2, rhs, b, omega_ss,
+                        gg if forced else dpsi, forced, rod.A, rod.C, rod.eta1, rod.C / rod.eta2,
+                        ik, rod._m_wi, rod._inv_ks, rod._m_zeta, cphase, psi_g, slaving, zeta,
+                        rod._slaving, rod._tau, math.nan if t is None else t, store,
+                        tension.history, tension.times, tension.ks2, tension.iks,
+                        tension.weights, tension.tol2, tension.max_iter)
+        return (psi, omega, omega_hat, omega_s, wbar, kappa2, q, w, c, lam, parts, theta,
+                omega_t_hat, psig_t_hat, slaving_t)
+
+    def rates(self, u: np.ndarray, r) -> np.ndarray:
+        """Rod.rates: the explicit part of the state's time derivative (a new array)."""
+        rod = self.rod
+        f = np.empty(rod.layout.size, dtype=complex)
+        self.rates_k(u, rod._ps.start, rod._om.start, rod._sl.start, rod._ichi, rod._fr.start,
+                     rod._sigma_psi(r.wbar), r.psig_t_hat, rod._filter, r.omega_hat,
+                     rod._half_sigma_omega, r.omega_t_hat, r.slaving_t,
+                     -(rod.C / rod.eta2) * r.omega_s[0], r.c[0], r.q[0], r.w[0], f)
+        return f

@@ -173,6 +173,7 @@ class KirchhoffRod(Model):
         last_t, last_u, rates = self._last
         if last_t != t or not np.array_equal(last_u, u):
             rates = self._evaluate(u, t, store=False)
+            self._last = (t, u.copy(), rates)      # a compiled rod's evaluation reuses buffers
         out = [rod.fields(v, r) for rod, v, r in zip(self.rods, self._parts(u), rates,
                                                        strict=True)]
         fils = [fil for fil, _ in out]

@@ -202,6 +202,8 @@ class Rod:
 
     def rates(self, u: np.ndarray, r: _Rates) -> np.ndarray:
         """The explicit part f = u_t - sigma u of this rod at state u, whose evaluation is r."""
+        if self._fast is not None:
+            return self._fast.rates(u, r)
         f = np.empty(self.layout.size, dtype=complex)
         ps, om = f[self._ps], f[self._om]
         np.multiply(self._sigma_psi(r.wbar), u[self._ps], out=ps)

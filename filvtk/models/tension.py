@@ -8,10 +8,10 @@ import math
 import numpy as np
 
 from ..jit import Kernel
-from ..spectral import Grid, PlanOwner, irfft, planned, rfft
+from ..spectral import Grid, PlanOwner, irfft, rfft
 from .base import TWO_PI
 
-__all__ = ["TensionSolver"]
+__all__ = ["TensionSolver", "SOLVE"]
 
 
 def _squares(z: np.ndarray) -> np.ndarray:
@@ -52,12 +52,8 @@ class TensionSolver(PlanOwner):
         self._fast = self._fresh()["_fast"]
 
     def _fresh(self) -> dict:
-        """The compiled CG's kernels and private plans (their own buffers), None without."""
-        if _UPDATE.get() is None:
-            return {"_fast": None}
-        return {"_fast": (_UPDATE.get(), _DIRECTION.get(),
-                          planned("irfft", (2, self.n // 2 + 1), self.n, private=True),
-                          planned("rfft", (self.n,), private=True))}
+        """The compiled solve (its FFTs inside, :func:`_solve`), None without numba."""
+        return {"_fast": SOLVE.get()}
 
     def guess(self, t: float | None) -> np.ndarray:
         """Initial guess at time t: Lagrange extrapolation of the last solutions in time (when
@@ -76,6 +72,11 @@ class TensionSolver(PlanOwner):
         next initial guess.  The iterate is kept as its spectrum only; the preconditioned
         residual norm sum w_k M_k |r_k|^2 is one dot product of the residual's spectrum, seen as
         real pairs, with the weights w M repeated."""
+        if self._fast is not None:
+            x, x_s, self.iterations = self._fast(
+                v, rhs, math.nan if t is None else t, store, self.history, self.times, self.ks2,
+                self.iks, self.weights, self.tol2, self.max_iter)
+            return x, x_s
         n, ks2 = self.n, self.ks2
         b = -rhs
         minv = 1.0 / (ks2 + max(float(v.sum()) / n, 1e-12))
@@ -85,9 +86,7 @@ class TensionSolver(PlanOwner):
         r = b - irfft(ks2 * xh, n) - v * x
         tol2 = self.tol2 * max(float(b @ b), 1e-300)
         it = 0
-        if self._fast is not None:
-            it = self._iterate(v, r, xh, minv, tol2)
-        elif r @ r > tol2:
+        if r @ r > tol2:
             buf = self._buf
             rh = rfft(r)
             rz = float(_squares(rh) @ wm)
@@ -122,26 +121,6 @@ class TensionSolver(PlanOwner):
                 self.times[1:] = self.times[:-1]
                 self.times[0] = np.nan if t is None else t
         return x, x_s
-
-    def _iterate(self, v, r, xh, minv, tol2) -> int:
-        """The CG iterations of :meth:`solve` with their pointwise work compiled (the same
-        iteration, to rounding): r and xh updated in place; returns the iterations."""
-        update, direction, (inverse, pair), (forward, res) = self._fast
-        res[:] = r
-        rr = float(res @ res)
-        it = 0
-        if rr > tol2:
-            wm = self.weights * minv
-            rh = forward()
-            rz = direction(rh, wm, minv, self.ks2, pair, 0.0, 0.0)      # p = M r
-            while True:
-                it += 1
-                rr = update(inverse(), v, res, pair[0], xh, rz)
-                if rr <= tol2 or it >= self.max_iter:
-                    break
-                rz = direction(forward(), wm, minv, self.ks2, pair, rz, 1.0)
-        r[:] = res
-        return it
 
     def state_dict(self) -> dict[str, np.ndarray]:
         return {"tension": self.history.copy(), "tension_times": self.times.copy()}
@@ -186,4 +165,62 @@ def _direction(rh, wm, minv, ks2, pair, rz, keep):
     return rzn
 
 
+def _solve(v, rhs, t, store, history, times, ks2, iks, weights, tol2, max_iter):
+    """:meth:`TensionSolver.solve` as one compiled call, its transforms inside (numpy's FFT
+    through rocket-fft): the same guess, CG iteration and update of the history (t: nan for
+    None); returns (Lambda, Lambda_s, iterations).  Equal to the numpy code to rounding."""
+    n, m = v.shape[0], ks2.shape[0]
+    b = -rhs
+    mean_v = 0.0
+    for k in range(n):
+        mean_v += v[k]
+    minv = 1.0 / (ks2 + max(mean_v / n, 1e-12))
+    t0, t1, t2 = times[0], times[1], times[2]
+    if t == t and 0.0 < t - t0 <= 1.5 * (t0 - t1) and t0 > t1 > t2:   # Lagrange in time
+        w0 = (t - t1) / (t0 - t1) * ((t - t2) / (t0 - t2))
+        w1 = (t - t0) / (t1 - t0) * ((t - t2) / (t1 - t2))
+        w2 = (t - t0) / (t2 - t0) * ((t - t1) / (t2 - t1))
+        x = w0 * history[0] + w1 * history[1] + w2 * history[2]
+    else:
+        x = history[0].copy()
+    xh = np.fft.rfft(x)
+    r = b - np.fft.irfft(ks2 * xh, n) - v * x
+    bb = 0.0
+    for k in range(n):
+        bb += b[k] * b[k]
+    tol2 = tol2 * max(bb, 1e-300)
+    it = 0
+    rr = 0.0
+    for k in range(n):
+        rr += r[k] * r[k]
+    if rr > tol2:
+        wm = weights * minv
+        pair = np.empty((2, m), dtype=np.complex128)
+        rz = _direction(np.fft.rfft(r), wm, minv, ks2, pair, 0.0, 0.0)      # p = M r
+        while True:
+            it += 1
+            rr = _update(np.fft.irfft(pair, n), v, r, pair[0], xh, rz)
+            if rr <= tol2 or it >= max_iter:
+                break
+            rz = _direction(np.fft.rfft(r), wm, minv, ks2, pair, rz, 1.0)
+    out = np.empty((2, m), dtype=np.complex128)
+    out[0] = xh
+    out[1] = iks * xh
+    both = np.fft.irfft(out, n)
+    x, x_s = both[0].copy(), both[1].copy()
+    if store:
+        if t == t0:
+            history[0] = x
+        else:
+            history[2] = history[1]
+            history[1] = history[0]
+            history[0] = x
+            times[2] = times[1]
+            times[1] = t0
+            times[0] = t
+    return x, x_s, it
+
+
 _UPDATE, _DIRECTION = Kernel(_update), Kernel(_direction)
+#: the compiled :func:`_solve` (the rod's compiled tail calls it too)
+SOLVE = Kernel(_solve, calls={"_update": _UPDATE, "_direction": _DIRECTION})

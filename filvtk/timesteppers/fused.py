@@ -11,8 +11,10 @@ with L_f and w_f read from the state's ODE components, says so by its attribute
 the history, the symbol at the new level and the division per component in one call of
 :func:`imex_solve` instead of about eight numpy calls and ``problem.symbol`` (the per-call
 overhead, not the arithmetic, is the cost at N = 256).  The sums run in another order than the
-numpy path's matmul: equal to rounding, not bitwise.  Without numba the numpy path runs,
-unchanged.  Imports only numpy (and filvtk.jit).
+numpy path's matmul: equal to rounding, not bitwise.  A problem without a covariant
+symbol (the rod) takes the same step in two compiled calls around its ``symbol``
+(:func:`imex_rhs`, :func:`imex_divide`).  Without numba the numpy path runs, unchanged.
+Imports only numpy (and filvtk.jit).
 """
 
 from __future__ import annotations
@@ -23,7 +25,7 @@ import numpy as np
 
 from ..jit import Kernel
 
-__all__ = ["CovariantSymbol", "imex_solve", "IMEX_SOLVE"]
+__all__ = ["CovariantSymbol", "imex_solve", "IMEX_SOLVE", "IMEX_RHS", "IMEX_DIVIDE"]
 
 TWO_PI = 2.0 * np.pi
 
@@ -105,3 +107,31 @@ def imex_solve(row, hist, rhs, q, s, a0, m_dtc0, start, k, coef, il, iw, turns):
 
 
 IMEX_SOLVE = Kernel(imex_solve, fastmath={"contract"})
+
+
+def imex_rhs(row, hist, rhs, a0, probe):
+    """The step's right-hand side rhs = row @ history (as in :func:`imex_solve`) and the probe
+    rhs / a0 at which a general symbol is evaluated (compiled)."""
+    hist_r, rhs_r = hist.view(np.float64), rhs.view(np.float64)
+    width = hist_r.shape[1]
+    rhs_r[:] = 0.0
+    for r in range(row.shape[0]):
+        wr = row[r]
+        if wr != 0.0:
+            for j in range(width):
+                rhs_r[j] += wr * hist_r[r, j]
+    for j in range(rhs.shape[0]):
+        probe[j] = rhs[j] / a0
+
+
+def imex_divide(rhs, sigma, a0, m_dtc0, uq, gq):
+    """u = rhs / (a0 - dt c0 sigma) and g = sigma u for a general symbol array (compiled)."""
+    for j in range(rhs.shape[0]):
+        v = rhs[j] / (sigma[j] * m_dtc0 + a0)
+        uq[j] = v
+        gq[j] = sigma[j] * v
+
+
+#: the implicit step of a problem without a covariant symbol, in two compiled calls around
+#: ``problem.symbol`` (instead of seven numpy calls)
+IMEX_RHS, IMEX_DIVIDE = Kernel(imex_rhs), Kernel(imex_divide)

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .base import Scheme, register
-from .fused import IMEX_SOLVE
+from .fused import IMEX_DIVIDE, IMEX_RHS, IMEX_SOLVE
 from .stability import multistep_amplification, multistep_crossings
 from .startup import RadauStart
 from .stepper import Stepper, _readonly
@@ -72,6 +72,9 @@ class MultistepStepper(Stepper):
         self._a0, self._m_dtc0 = self.scheme.a[0], -self.dt * self.scheme.c[0]
         self._start = RadauStart(self.problem, n) if s > 1 else None
         self._fused = self._fused_arguments()
+        #: the compiled step of a general symbol (numba, no Robert-Asselin filter), else None
+        self._general = (IMEX_RHS.get(), IMEX_DIVIDE.get()) \
+            if self._fused is None and not self.asselin and IMEX_RHS.get() is not None else None
 
     def _fused_arguments(self) -> tuple | None:
         """(kernel, its constant trailing arguments) of the compiled implicit step
@@ -117,6 +120,13 @@ class MultistepStepper(Stepper):
         if self._fused is not None:                       # the same step, compiled
             kernel, args = self._fused
             kernel(self._rows[p], self._hist, self._rhs, q, *args)
+            self._f[q][...] = prob.explicit(t1, self._u_ro[q])
+            return
+        if self._general is not None:                     # the same step, compiled
+            rhs, divide = self._general
+            rhs(self._rows[p], self._hist, self._rhs, self._a0, self._probe)
+            divide(self._rhs, prob.symbol(t1, self._probe_ro), self._a0, self._m_dtc0,
+                   self._u[q], self._g[q])
             self._f[q][...] = prob.explicit(t1, self._u_ro[q])
             return
         # rhs = -sum a_j u^{n+1-j} + dt sum b_j f^{n+1-j} + dt sum c_j g^{n+1-j} (j >= 1):
