@@ -8,6 +8,8 @@ with the phase factors: the real and imaginary parts of psi at once; a constant 
 in closed form), the rotations (a vectorized loop: :func:`_cell_rotations`) and their prefix
 product (:func:`_frame_products`), X = X0 + the antiderivative of T (one real FFT and
 one inverse) and the period shift.  Equal to the numpy code to rounding, not bitwise.
+:data:`ONE_FRAME` takes the same steps for one closed filament in one compiled call, the
+transforms numpy's inside it (rocket-fft): the rod's reconstruction for its effects.
 Imports only numpy.
 """
 
@@ -15,14 +17,27 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._frame_loops import ROTATION, rotation
 from .jit import Kernel
 from .spectral import PlanOwner, planned
 
-__all__ = ["ManyFrames"]
+__all__ = ["ManyFrames", "ONE_FRAME", "full_phases"]
 
 TWO_PI = 2.0 * np.pi
-_rotation = rotation          # the compiled ROTATION inside the compiled loops (jit.Kernel)
+
+
+def rotation(q0, q1, q2, q3):
+    """The rotation matrix (r00, r01, ..., r22, by rows) of the unit quaternion (q0, q1, q2, q3)
+    (compiled: :data:`ROTATION`, called by the compiled prefix product)."""
+    return (q0 * q0 + q1 * q1 - q2 * q2 - q3 * q3, 2.0 * (q1 * q2 - q0 * q3),
+            2.0 * (q1 * q3 + q0 * q2), 2.0 * (q1 * q2 + q0 * q3),
+            q0 * q0 - q1 * q1 + q2 * q2 - q3 * q3, 2.0 * (q2 * q3 - q0 * q1),
+            2.0 * (q1 * q3 - q0 * q2), 2.0 * (q2 * q3 + q0 * q1),
+            q0 * q0 - q1 * q1 - q2 * q2 + q3 * q3)
+
+
+#: the compiled :func:`rotation`; ``_rotation`` is the name the loops call it by
+ROTATION = Kernel(rotation)
+_rotation = rotation
 
 
 def _moment_spectra(spectrum, phases, out):
@@ -36,7 +51,8 @@ def _moment_spectra(spectrum, phases, out):
 
 def _cell_rotations(moments, constant, scale, omega, q):
     """The rotation of every cell as a unit quaternion q[0:4] (nf, N) from its Magnus moments,
-    as :func:`filvtk._frame_loops.frames_loops` computes it but for cos(t/2), sin(t/2)/t by
+    (the Rodrigues rotation of the Magnus exponent, as :func:`filvtk.curve.rotations`) but
+    for cos(t/2), sin(t/2)/t by
     their Taylor series in (t/2)^2 (exact to rounding for t < 1/2; q[4] = (t/2)^2 and q[5:8] =
     the exponent for the cells beyond, which :func:`_frame_products` takes by trigonometry) and
     constants multiplied, not divided: a loop without calls, vectorized (``q`` (8, nf, N)).
@@ -137,10 +153,44 @@ def _points(F, X0, shifts, out):
                 out[f, j, c] = F[f, c, j] - F[f, c, 0] + X0[f, c] + a * shifts[f, c]
 
 
+def _one_frame(scale, spectrum, omega, frame0, x0, phases, constant, inv_k):
+    """(X (N, 3), frames (N, 3, 3)) of one closed filament in one compiled call, the steps of
+    :class:`ManyFrames` with numpy's transforms inside (rocket-fft): ``spectrum`` the FFT of
+    psi, ``phases`` the complex FFT's phase factors (p, N) (not divided by N), ``inv_k`` Im
+    1/(ik) of the real FFT; scale = L / 2 pi, omega the uniform twist."""
+    p, n = phases.shape
+    spectra = np.empty((p, 1, n), dtype=np.complex128)
+    for r in range(p):
+        for j in range(n):
+            spectra[r, 0, j] = spectrum[j] * phases[r, j]
+    q = np.empty((8, 1, n))
+    _cell_rotations(np.fft.ifft(spectra), constant, np.full(1, scale), np.full(1, omega), q)
+    frames, tangents = np.empty((1, n, 3, 3)), np.empty((1, 3, n))
+    _frame_products(q, frame0.reshape((1, 3, 3)), frames, tangents)
+    hat = np.fft.rfft(tangents)
+    anti = np.empty_like(hat)
+    _antiderivative(hat, inv_k, np.full(1, scale), anti)
+    F = np.fft.irfft(anti, n)
+    X = np.empty((1, n, 3))
+    _points(F, x0.reshape((1, 3)), np.zeros((1, 3)), X)
+    return X[0], frames[0]
+
+
 _KERNELS = {name: Kernel(fn) for name, fn in (
     ("moment_spectra", _moment_spectra), ("antiderivative", _antiderivative), ("points", _points),
     ("rotations", _cell_rotations))}
 _KERNELS["products"] = Kernel(_frame_products, calls={"_rotation": ROTATION})
+#: the compiled :func:`_one_frame` (the rod's reconstruction: ``frames_and_points``)
+ONE_FRAME = Kernel(_one_frame, calls={
+    "_cell_rotations": _KERNELS["rotations"], "_frame_products": _KERNELS["products"],
+    "_antiderivative": _KERNELS["antiderivative"], "_points": _KERNELS["points"]})
+
+
+def full_phases(phases: np.ndarray, n: int) -> np.ndarray:
+    """The real FFT's phase factors (p, n//2 + 1) extended to the complex FFT's (p, n) (the
+    Nyquist factor is real)."""
+    return np.ascontiguousarray(
+        np.concatenate([phases, np.conj(phases[:, 1:(n + 1) // 2][:, ::-1])], axis=1))
 
 
 class ManyFrames(PlanOwner):
@@ -159,8 +209,7 @@ class ManyFrames(PlanOwner):
 
     def __init__(self, nf: int, n: int, phases: np.ndarray, inv_k: np.ndarray):
         self.shape = (nf, n)
-        full = np.concatenate([phases, np.conj(phases[:, 1:(n + 1) // 2][:, ::-1])], axis=1)
-        self.phases = np.ascontiguousarray(full / n)            # the inverse's 1/n
+        self.phases = full_phases(phases, n) / n                # the inverse's 1/n
         self.constant = phases[:, 0].real.copy()                # the moments of f = 1
         self.inv_k = np.ascontiguousarray(inv_k, dtype=float)
         self.kernels = {name: kernel.get() for name, kernel in _KERNELS.items()}

@@ -23,8 +23,7 @@ from functools import lru_cache
 
 import numpy as np
 
-from ._frame_loops import FRAMES, POINTS
-from ._many_frames import ManyFrames
+from ._many_frames import ONE_FRAME, ManyFrames, full_phases
 from .spectral import Grid, irfft, rfft
 
 __all__ = [
@@ -606,25 +605,35 @@ def reconstruct(L: float, psi, omega, frame0, X0, shift=None, order: int = 6
 
 
 def frames_and_points(L: float, psi: np.ndarray, omega, frame0, X0, order: int = 4,
-                      compiled: bool = False) -> tuple[np.ndarray, np.ndarray]:
+                      compiled: bool = False, spectrum: np.ndarray | None = None
+                      ) -> tuple[np.ndarray, np.ndarray]:
     """(X, frame) of a closed curve as :func:`reconstruct` gives them, without its closure
     diagnostics (the per-step path of a model: ``psi`` complex (N,), order 4 by default).
 
-    ``compiled``: with numba, the whole reconstruction as one compiled call, the rotations and
-    their prefix product one sequential loop (:func:`filvtk._frame_loops.points_loops`; equal
-    to the scan to rounding, not bitwise; a uniform ``omega`` only); without numba, or False, the numpy code (bitwise
-    as before).
+    ``compiled``: with numba, the whole reconstruction as one compiled call
+    (:data:`filvtk._many_frames.ONE_FRAME`, the steps of :func:`reconstruct_many`: equal to
+    the numpy code to rounding, not bitwise; a uniform ``omega`` only), from ``spectrum`` =
+    fft(psi) where the caller has it; without numba, or False, the numpy code (bitwise as
+    before).
     """
-    kernel = POINTS.get() if compiled else None
+    kernel = ONE_FRAME.get() if compiled else None
     if kernel is None:
         X, frame, _, _ = _integrate(L, psi, omega, frame0, X0, order)
         return X, frame
+    phases, constant, inv_k = _one_frame_factors(psi.shape[-1], order)
+    return kernel(L / TWO_PI, np.fft.fft(psi) if spectrum is None else spectrum, float(omega),
+                  np.ascontiguousarray(frame0, dtype=float),
+                  np.ascontiguousarray(X0, dtype=float), phases, constant, inv_k)
+
+
+@lru_cache(maxsize=16)
+def _one_frame_factors(n: int, order: int) -> tuple:
+    """The constant arguments of ONE_FRAME for n points and a Magnus order: the complex FFT's
+    phase factors of the moments, the moments of a constant 1, Im 1/(ik) of the real FFT."""
     if order not in _MOMENT_WEIGHTS:
         raise ValueError(f"Magnus order must be 4 or 6, got {order!r}")
-    n = psi.shape[-1]
-    return kernel(L / TWO_PI, psi, float(omega), np.ascontiguousarray(frame0, dtype=float),
-                  np.ascontiguousarray(X0, dtype=float), _moment_phases(n, order),
-                  cached_grid(n)._inv_ikr)
+    phases = _moment_phases(n, order)
+    return full_phases(phases, n), phases[:, 0].real.copy(), cached_grid(n)._inv_ikr.imag.copy()
 
 
 def _moments(L, psi, omega, order):
@@ -666,7 +675,7 @@ def reconstruct_many(lengths, psi, omega, frames0, X0, shifts, order: int = 6, w
     moments are taken from it).
     """
     nf, n = psi.shape
-    if FRAMES.get() is None:
+    if ONE_FRAME.get() is None:
         recs = [reconstruct(lengths[j], psi[j], omega[j], frames0[j], X0[j], shift=shifts[j],
                             order=order) for j in range(nf)]
         return np.stack([r.X for r in recs]), np.stack([r.frame for r in recs])

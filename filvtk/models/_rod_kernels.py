@@ -16,6 +16,7 @@ import math
 import numpy as np
 
 from .. import jit
+from ..curve import frames_and_points
 from ..jit import Kernel
 from ..spectral import PlanOwner
 from .tension import SOLVE, _solve
@@ -152,16 +153,18 @@ def _stiff(ks, shift, a, c_wbar, eta1, nyq4, out):
         out[n // 2] = nyq4
 
 
-#: rows of the head's complex and real buffers (:class:`RodKernels`), in the order of the
-#: head tuple (wbar, a float, after psi; dpsi three rows, d1 its first)
+#: rows of the evaluation's complex and real buffers (:class:`RodKernels`): the head's (dpsi
+#: three rows, d1 its first; psi_hat for the reconstruction), then the tail's
 _C_ROWS = ("omega_hat", "slaving", "psi_g", "cphase", "psi", "ik", "dpsi", "dpsi2", "dpsi3",
-           "cpsi", "e", "es")
-_R_ROWS = ("omega", "omega_s", "omega_ss", "zeta", "kappa2", "b", "rhs")
+           "cpsi", "e", "es", "psi_hat", "q", "c", "omega_t_hat", "psig_t_hat", "slaving_t")
+_R_ROWS = ("omega", "omega_s", "omega_ss", "zeta", "kappa2", "b", "rhs", "tension", "w",
+           "theta")
 
 
 def _head(u, ps, om, sl, m_omega, iks, inyq, turn_twist, A, C, cb, rb):
     """Rod.head as one compiled call, its three transforms inside (numpy's FFT): the fields
-    into the rows of cb (complex) and rb (real) named by _C_ROWS and _R_ROWS; returns wbar."""
+    (and the spectrum of psi, for the reconstruction) into the rows of cb (complex) and rb
+    (real) named by _C_ROWS and _R_ROWS; returns wbar."""
     n = m_omega.shape[1]
     omega_hat, slaving, psi_g, cphase, psi, ik = cb[0], cb[1], cb[2], cb[3], cb[4], cb[5]
     dpsi, cpsi, e, es = cb[6:9], cb[9], cb[10], cb[11]
@@ -178,8 +181,9 @@ def _head(u, ps, om, sl, m_omega, iks, inyq, turn_twist, A, C, cb, rb):
         omega_ss[k], zeta[k] = a[2, k].real, a[3, k].real
     _shape(a, slaving, psi_g, cphase, psi)
     wbar = omega_hat[0].real / n
-    d = np.empty((3, n), dtype=np.complex128)
-    _derivatives(np.fft.fft(psi), iks, inyq, wbar - turn_twist, ik, d)
+    d, psi_hat = np.empty((3, n), dtype=np.complex128), cb[12]
+    psi_hat[:] = np.fft.fft(psi)
+    _derivatives(psi_hat, iks, inyq, wbar - turn_twist, ik, d)
     dpsi[:] = np.fft.ifft(d)
     _moments(psi, dpsi, omega, omega_s, A, C, cpsi, rb[4], e, es, rb[5], rb[6])
     return wbar
@@ -197,29 +201,31 @@ def _force_terms(frames, force, filt, ik, iks):
 
 def _tail(dpsi, psi, cpsi, e, es, kappa2, rhs, b, omega_ss, gg, forced, A, C, e1, spin, ik,
           m_wi, inv_ks, m_zeta, cphase, psi_g, slaving, zeta, coef, tau, t, store, history,
-          times, ks2, iks_r, weights, tol2, max_iter):
+          times, ks2, iks_r, weights, tol2, max_iter, cb, rb):
     """Rod.tail as one compiled call: the force terms in the tension's right-hand side, the
     tension solve (:func:`filvtk.models.tension._solve` on the solver's arrays, its history
-    updated in place) and the rest, its transforms inside: (lam, q, w, c, theta, omega_t^,
-    psig_t^, slaving_t, CG iterations), new arrays."""
+    updated in place) and the rest, its transforms inside, into the rows of cb and rb named
+    q ... slaving_t and tension, w, theta; returns the CG iterations."""
     n = psi.shape[0]
+    q, c, omega_t_hat, psig_t_hat, slaving_t = cb[13], cb[14], cb[15], cb[16], cb[17]
+    lam, w, theta = rb[7], rb[8], rb[9]
     if forced:
         _forced_rhs(rhs, cpsi, gg)
-    lam, lam_s, iterations = _solve(kappa2, rhs, t, store, history, times, ks2, iks_r, weights,
-                                    tol2, max_iter)
-    q, c = np.empty(n, dtype=np.complex128), np.empty(n, dtype=np.complex128)
-    w = np.empty(n)
+    x, lam_s, iterations = _solve(kappa2, rhs, t, store, history, times, ks2, iks_r, weights,
+                                  tol2, max_iter)
+    lam[:] = x
     src = np.empty((3, n), dtype=np.complex128)
     _velocities(dpsi, psi, cpsi, e, es, lam, lam_s, b, omega_ss, gg, forced, A, C, e1, spin,
                 q, w, c, src)
     hats = np.fft.fft(src)
+    omega_t_hat[:] = hats[1]
     _spins(hats, ik, m_wi, inv_ks, m_zeta, src)
     z = np.fft.ifft(src)
-    theta, slaving_t = np.empty(n), np.empty(n, dtype=np.complex128)
     rate = np.empty(n, dtype=np.complex128)
     _curvature_rate(z, cphase, psi_g, psi, e, dpsi[0], slaving, zeta, A, coef, tau, theta,
                     slaving_t, rate)
-    return lam, q, w, c, theta, hats[1].copy(), np.fft.fft(rate), slaving_t, iterations
+    psig_t_hat[:] = np.fft.fft(rate)
+    return iterations
 
 
 def _rates(u, ps, om, sl, ichi, fr, sigma, psig_t_hat, filt, omega_hat, half_sigma_omega,
@@ -255,10 +261,11 @@ _TAIL = Kernel(_tail, calls={"_velocities": _VELOCITIES, "_spins": _SPINS,
 class RodKernels(PlanOwner):
     """Rod.head, force_terms and tail of one rod, each one compiled call with its transforms
     inside (numpy's FFT in numba through rocket-fft; the same formulas and returns), the tail
-    with the tension solve on the rod's solver's arrays.  The head's fields live in buffers of
-    this rod's own (no array made or returned per call: 18 arrays cost numba ~10 us to box),
-    valid until the rod's next evaluation; the rates and fields made from them are new arrays
-    (a copy of the rod makes its own buffers)."""
+    with the tension solve on the rod's solver's arrays.  The evaluation's fields live in
+    buffers of this rod's own (no array made or returned per call: numba takes about 0.6 us to
+    box each array it returns), valid until the rod's next evaluation; the rates and the
+    output fields made from them are new arrays (a copy of the rod makes its own buffers).
+    ``KirchhoffRod`` keeps its last evaluation for the output of the same state only."""
 
     def __init__(self, rod):
         self.rod = rod
@@ -274,7 +281,9 @@ class RodKernels(PlanOwner):
                   c["slaving"], c["psi_g"], c["cphase"], c["psi"])
         after = (c["ik"], cb[6:9], c["dpsi"], c["cpsi"], r["kappa2"], c["e"], c["es"], r["b"],
                  r["rhs"])
-        return {"_cb": cb, "_rb": rb, "_before": before, "_after": after}
+        tail = (r["tension"], c["q"], r["w"], c["c"], r["theta"], c["omega_t_hat"],
+                c["psig_t_hat"], c["slaving_t"])
+        return {"_cb": cb, "_rb": rb, "_before": before, "_after": after, "_tail": tail}
 
     def sigma_psi(self, wbar: float) -> np.ndarray:
         """Rod._sigma_psi's symbol at <omega> = wbar (a new array)."""
@@ -290,6 +299,13 @@ class RodKernels(PlanOwner):
                            rod._iks, rod._inyq, rod._turn_twist, rod.A, rod.C, self._cb, self._rb)
         return self._before + (wbar,) + self._after
 
+    def points(self, u: np.ndarray, head: tuple) -> tuple[np.ndarray, np.ndarray]:
+        """Rod.points from the spectrum of psi that :meth:`head` left in the buffer."""
+        rod = self.rod
+        return frames_and_points(rod.length, head[8], head[9] - rod._turn_twist,
+                                 u[rod._fr].real.reshape(3, 3), u[rod._x0].real, compiled=True,
+                                 spectrum=self._cb[12])
+
     def force_terms(self, force: np.ndarray, frames: np.ndarray, head: tuple) -> np.ndarray:
         """The filtered g_perp, g_T, D g_perp, d_s g_T as one (4, N) complex array."""
         rod = self.rod
@@ -300,13 +316,13 @@ class RodKernels(PlanOwner):
         (omega_hat, omega, omega_s, omega_ss, zeta, slaving, psi_g, cphase, psi, wbar, ik, dpsi,
          d1, cpsi, kappa2, e, es, b, rhs) = head
         forced = gg is not None
-        lam, q, w, c, theta, omega_t_hat, psig_t_hat, slaving_t, tension.iterations = \
-            self.tail_k(dpsi, psi, cpsi, e, es, kappa2, rhs, b, omega_ss,
-                        gg if forced else dpsi, forced, rod.A, rod.C, rod.eta1, rod.C / rod.eta2,
-                        ik, rod._m_wi, rod._inv_ks, rod._m_zeta, cphase, psi_g, slaving, zeta,
-                        rod._slaving, rod._tau, math.nan if t is None else t, store,
-                        tension.history, tension.times, tension.ks2, tension.iks,
-                        tension.weights, tension.tol2, tension.max_iter)
+        tension.iterations = self.tail_k(
+            dpsi, psi, cpsi, e, es, kappa2, rhs, b, omega_ss, gg if forced else dpsi, forced,
+            rod.A, rod.C, rod.eta1, rod.C / rod.eta2, ik, rod._m_wi, rod._inv_ks, rod._m_zeta,
+            cphase, psi_g, slaving, zeta, rod._slaving, rod._tau, math.nan if t is None else t,
+            store, tension.history, tension.times, tension.ks2, tension.iks, tension.weights,
+            tension.tol2, tension.max_iter, self._cb, self._rb)
+        lam, q, w, c, theta, omega_t_hat, psig_t_hat, slaving_t = self._tail
         return (psi, omega, omega_hat, omega_s, wbar, kappa2, q, w, c, lam, parts, theta,
                 omega_t_hat, psig_t_hat, slaving_t)
 

@@ -270,9 +270,11 @@ class Rod:
 
     def points(self, u: np.ndarray, head: tuple) -> tuple[np.ndarray, np.ndarray]:
         """(X (N, 3), uniform-gauge frames (N, 3, 3)) reconstructed from the state (order 4)."""
+        if self._fast is not None:
+            return self._fast.points(u, head)
         frame0 = u[self._fr].real.reshape(3, 3)       # orthonormal to truncation error
         return frames_and_points(self.length, head[8], head[9] - self._turn_twist, frame0,
-                                 u[self._x0].real, compiled=True)
+                                 u[self._x0].real)
 
     def force_terms(self, force: np.ndarray | None, frames: np.ndarray, head: tuple) -> tuple:
         """The force density g (N, 3) (None: zero) in frame components, filtered, with the
