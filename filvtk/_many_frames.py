@@ -50,12 +50,12 @@ def _moment_spectra(spectrum, phases, out):
 
 
 def _cell_rotations(moments, constant, scale, omega, q):
-    """The rotation of every cell as a unit quaternion q[0:4] (nf, N) from its Magnus moments,
-    (the Rodrigues rotation of the Magnus exponent, as :func:`filvtk.curve.rotations`) but
-    for cos(t/2), sin(t/2)/t by
-    their Taylor series in (t/2)^2 (exact to rounding for t < 1/2; q[4] = (t/2)^2 and q[5:8] =
-    the exponent for the cells beyond, which :func:`_frame_products` takes by trigonometry) and
-    constants multiplied, not divided: a loop without calls, vectorized (``q`` (8, nf, N)).
+    """The rotation of every cell as a unit quaternion q[0:4] (nf, N) from its Magnus moments
+    (the Rodrigues rotation of the Magnus exponent, as :func:`filvtk.curve.rotations`), but
+    for cos(t/2), sin(t/2)/t by their Taylor series in (t/2)^2 (exact to rounding for
+    t < 1/2; q[4] = (t/2)^2 and q[5:8] = the exponent for the cells beyond, which
+    :func:`_frame_products` takes by trigonometry) and constants multiplied, not divided: a
+    loop without calls, vectorized (``q`` (8, nf, N)).
 
     The moments of the generator scale_f (Re psi, Im psi, omega_f): from those of psi,
     ``moments`` (p, nf, N) complex (order 4: p = 2, order 6: p = 3), and of a constant 1,

@@ -200,7 +200,8 @@ def test_without_numba_installed_the_numpy_code_runs_bitwise():
 ])
 def test_a_bad_filvtk_jit_is_one_line_and_exit_2(value, absent, says):
     """FILVTK_JIT is read where the first model is built: a value it does not allow (or numba
-    asked for where it or rocket-fft is missing) is exit 2 with one line naming the variable, no traceback."""
+    asked for where it or rocket-fft is missing) is exit 2 with one line naming the variable,
+    no traceback."""
     code = ((f"import sys; sys.modules[{absent!r}] = None\n" if absent else "")
             + "import sys; from filvtk.cli import main; sys.exit(main(sys.argv[1:]))\n")
     proc = subprocess.run([sys.executable, "-c", code, "validate",

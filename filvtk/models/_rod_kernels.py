@@ -1,12 +1,13 @@
 """Compiled pointwise terms of the Kirchhoff rod (numba, :mod:`filvtk.jit`).
 
-:class:`RodKernels` evaluates :meth:`filvtk.models.rod.Rod.head`, ``force_terms`` and ``tail``
-with the same formulas, each one compiled call: the pointwise work between the FFTs as a few
-fused loops and the FFTs themselves (numpy's, through rocket-fft) inside, instead of about a
-hundred numpy calls (the rod's step at N = 256 is per-call overhead).  The results
-agree with the numpy code to rounding (the loops associate some products differently, e.g.
-numpy's complex multiply uses fused multiply-adds); the rod keeps its numpy code, which runs
-without numba and which ``tests/test_jit.py`` compares these with.
+:class:`RodKernels` evaluates :meth:`filvtk.models.rod.Rod.head`, ``points``, ``force_terms``,
+``tail`` and ``rates`` with the same formulas, each one compiled call: the pointwise work
+between the FFTs as a few fused loops and the FFTs themselves (numpy's, through rocket-fft)
+inside, instead of about a hundred numpy calls (the rod's step at N = 256 is per-call
+overhead).  The results agree with the numpy code to rounding (the loops associate some
+products differently, e.g. numpy's complex multiply uses fused multiply-adds); the rod keeps
+its numpy code, which runs without numba and which ``tests/test_jit_rod.py`` compares these
+with.
 """
 
 from __future__ import annotations
@@ -259,9 +260,9 @@ _TAIL = Kernel(_tail, calls={"_velocities": _VELOCITIES, "_spins": _SPINS,
 
 
 class RodKernels(PlanOwner):
-    """Rod.head, force_terms and tail of one rod, each one compiled call with its transforms
-    inside (numpy's FFT in numba through rocket-fft; the same formulas and returns), the tail
-    with the tension solve on the rod's solver's arrays.  The evaluation's fields live in
+    """Rod.head, points, force_terms, tail and rates of one rod, each one compiled call with its
+    transforms inside (numpy's FFT in numba through rocket-fft; the same formulas and returns),
+    the tail with the tension solve on the rod's solver's arrays.  The evaluation's fields live in
     buffers of this rod's own (no array made or returned per call: numba takes about 0.6 us to
     box each array it returns), valid until the rod's next evaluation; the rates and the
     output fields made from them are new arrays (a copy of the rod makes its own buffers).

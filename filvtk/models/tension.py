@@ -167,8 +167,9 @@ def _direction(rh, wm, minv, ks2, pair, rz, keep):
 
 def _solve(v, rhs, t, store, history, times, ks2, iks, weights, tol2, max_iter):
     """:meth:`TensionSolver.solve` as one compiled call, its transforms inside (numpy's FFT
-    through rocket-fft): the same guess, CG iteration and update of the history (t: nan for
-    None); returns (Lambda, Lambda_s, iterations).  Equal to the numpy code to rounding."""
+    through rocket-fft): the same guess (from the DEPTH = 3 last solutions), CG iteration and
+    update of the history (t: nan for None); returns (Lambda, Lambda_s, iterations).  Equal to
+    the numpy code to rounding."""
     n, m = v.shape[0], ks2.shape[0]
     b = -rhs
     mean_v = 0.0
