@@ -25,7 +25,7 @@ import numpy as np
 
 from ..jit import Kernel
 
-__all__ = ["CovariantSymbol", "imex_solve", "IMEX_SOLVE", "IMEX_RHS", "IMEX_DIVIDE"]
+__all__ = ["CovariantSymbol", "imex_solve", "IMEX_SOLVE", "IMEX_RHS", "IMEX_DIVIDE", "COMBINE"]
 
 TWO_PI = 2.0 * np.pi
 
@@ -63,6 +63,24 @@ class CovariantSymbol:
         return sigma
 
 
+def combine(row, hist, rhs):
+    """rhs = row @ history: the real (3s,) weights row times the (3s, m) complex history
+    rows hist, as real pairs (compiled)."""
+    hist_r, rhs_r = hist.view(np.float64), rhs.view(np.float64)
+    width = hist_r.shape[1]
+    rhs_r[:] = 0.0
+    for r in range(row.shape[0]):
+        wr = row[r]
+        if wr != 0.0:
+            for j in range(width):
+                rhs_r[j] += wr * hist_r[r, j]
+
+
+#: the compiled :func:`combine`; ``_combine`` is the name the step kernels call it by
+COMBINE = Kernel(combine, fastmath={"contract"})
+_combine = combine
+
+
 def imex_solve(row, hist, rhs, q, s, a0, m_dtc0, start, k, coef, il, iw, turns):
     """One implicit step: rhs = row @ history, then u = rhs / (a0 - dt c0 sigma) and
     g = sigma u into ring slot q, sigma the covariant symbol at the new level (compiled).
@@ -72,14 +90,8 @@ def imex_solve(row, hist, rhs, q, s, a0, m_dtc0, start, k, coef, il, iw, turns):
     :class:`CovariantSymbol` (turns 1 or 0).  The division by a0 - dt c0 sigma is a product
     with its conjugate over its squared modulus (equal to numpy's division to rounding).
     """
-    hist_r, rhs_r = hist.view(np.float64), rhs.view(np.float64)
-    width = hist_r.shape[1]
-    rhs_r[:] = 0.0
-    for r in range(row.shape[0]):
-        wr = row[r]
-        if wr != 0.0:
-            for j in range(width):
-                rhs_r[j] += wr * hist_r[r, j]
+    _combine(row, hist, rhs)
+    rhs_r = rhs.view(np.float64)
     m, nf, n = rhs.shape[0], coef.shape[0], k.shape[0]
     uq, gq = hist[q], hist[2 * s + q]
     stop = start + nf * n
@@ -106,20 +118,13 @@ def imex_solve(row, hist, rhs, q, s, a0, m_dtc0, start, k, coef, il, iw, turns):
             gq[base + j] = complex(sr * vr - si * vi, sr * vi + si * vr)
 
 
-IMEX_SOLVE = Kernel(imex_solve, fastmath={"contract"})
+IMEX_SOLVE = Kernel(imex_solve, fastmath={"contract"}, calls={"_combine": COMBINE})
 
 
 def imex_rhs(row, hist, rhs, a0, probe):
     """The step's right-hand side rhs = row @ history (as in :func:`imex_solve`) and the probe
     rhs / a0 at which a general symbol is evaluated (compiled)."""
-    hist_r, rhs_r = hist.view(np.float64), rhs.view(np.float64)
-    width = hist_r.shape[1]
-    rhs_r[:] = 0.0
-    for r in range(row.shape[0]):
-        wr = row[r]
-        if wr != 0.0:
-            for j in range(width):
-                rhs_r[j] += wr * hist_r[r, j]
+    _combine(row, hist, rhs)
     for j in range(rhs.shape[0]):
         probe[j] = rhs[j] / a0
 
@@ -134,4 +139,4 @@ def imex_divide(rhs, sigma, a0, m_dtc0, uq, gq):
 
 #: the implicit step of a problem without a covariant symbol, in two compiled calls around
 #: ``problem.symbol`` (instead of seven numpy calls)
-IMEX_RHS, IMEX_DIVIDE = Kernel(imex_rhs), Kernel(imex_divide)
+IMEX_RHS, IMEX_DIVIDE = Kernel(imex_rhs, calls={"_combine": COMBINE}), Kernel(imex_divide)
