@@ -5,7 +5,9 @@ overhead per point, and the memory of a worker.
    total twists of the clover: N = 256, t = 0 .. 12, full output each) run one after another
    with ``filvtk.run`` in one process (its background writer on the other core), against
    ``filvtk.sweep`` on a local cluster of one worker process per core: end to end (validation
-   of every point and the cluster's start included) and on a cluster already running.  Target:
+   of every point and the cluster's start included), on a cluster already running (its
+   workers fresh: each loads the compiled kernels in its first point) and again on the same
+   cluster (``ratio_again_on_running_cluster``: workers that have run points before).  Target:
    a ratio >= 1.8 on two cores.  A run's background writer already uses part of the second
    core (``serial_cores_used``), so the same points are also run one after another on one core
    (each writing in its own process, as a sweep's worker does: ``serial_one_core_s``), and
@@ -24,7 +26,7 @@ Prints one JSON document.
 
     python benchmarks/sweep.py [--quick] [--workers N]
 
-Runtime: about six minutes on two cores (--quick: t = 0 .. 3, about two).
+Runtime: about four minutes on two cores (--quick: t = 0 .. 3, about two).
 """
 
 from __future__ import annotations
@@ -171,6 +173,10 @@ def main() -> None:
             t_warm = time.perf_counter() - start
             own = cpu_s() - own
             cpu = workers_cpu_s(client) + cpu_s() - cpu
+            start = time.perf_counter()      # the same points again: workers that have run
+            filvtk.sweep(SUPERCOIL, tmp / "again", scheduler=address,  # points before
+                         overrides=overrides, progress=False)
+            t_again = time.perf_counter() - start
             (tmp / "tiny.toml").write_text(TINY)
             tiny = filvtk.sweep(tmp / "tiny.toml", tmp / "tiny", scheduler=address,
                                 progress=False)
@@ -182,6 +188,8 @@ def main() -> None:
         "sweep_end_to_end_s": t_e2e, "ratio_end_to_end": t_serial / t_e2e,
         "cluster_start_s": t_cluster, "sweep_on_running_cluster_s": t_warm,
         "ratio_on_running_cluster": t_serial / t_warm,
+        "sweep_again_on_running_cluster_s": t_again,
+        "ratio_again_on_running_cluster": t_serial / t_again,
         "sweep_cores_used": cpu / t_warm,
         "client_and_scheduler_cpu_s": own,
         "sweep_cpu_s_per_point": cpu / len(warm.rows),
