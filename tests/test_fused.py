@@ -69,11 +69,32 @@ def test_a_fused_step_is_the_numpy_step(example):
     assert not np.array_equal(new, ref)                   # another code: rounding differs
 
 
+@needs_numba
+@pytest.mark.parametrize("example, overrides", [
+    ("clover", {"time.end": 0.5}), ("thesis_curve", {"time.gauge": "lambda3"})])
+def test_a_general_compiled_step_is_the_numpy_step(example, overrides):
+    """A problem without a covariant symbol (the rod; the curve in the lambda3 gauge) takes
+    the compiled step of a general symbol (imex_rhs, symbol, imex_divide): its new level u
+    and g = sigma u are the numpy step's to rounding."""
+    stepper = _simulation(example, 30, **overrides).stepper
+    assert stepper._fused is None and stepper._general is not None
+    state = stepper.state_dict()
+    stepper.step()
+    s, q = stepper.scheme.steps, stepper.nsteps % stepper.scheme.steps
+    new = stepper._hist[[q, 2 * s + q]].copy()
+    stepper.load_state(state)
+    stepper._general = None
+    stepper.step()
+    ref = stepper._hist[[q, 2 * s + q]]
+    assert np.abs(ref[1]).max() > 1.0                    # the stiff part is there
+    assert np.abs(new - ref).max() <= 1e-13 * np.abs(ref).max()
+
+
 def test_without_numba_the_step_and_the_vortex_geometry_are_numpy(monkeypatch):
     """FILVTK_JIT=numpy (or numba missing): no fused step, no compiled vortex geometry."""
     monkeypatch.setattr(jit, "_ENABLED", False)
     sim = _simulation("vortex_pair", 2)
-    assert sim.stepper._fused is None
+    assert sim.stepper._fused is None and sim.stepper._general is None
     assert sim.model._frames_work is None and sim.model._fast is None
 
 
