@@ -44,6 +44,7 @@ EXAMPLES = ROOT / "examples"
 CASES = {"curvature_flow": "thesis_curve", "vortex_pair": "vortex_pair", "rod": "clover",
          "biot_savart": None}
 SIZES = (256, 512, 1024, 2048, 4096, 8192)
+HORIZON = 400            # steps measured from the start state before it is loaded again
 
 
 def _batches(call, batches: int = 5, budget: float = 0.15) -> dict:
@@ -89,9 +90,11 @@ def measure(case: str, n: int) -> dict:
             sim = Simulation(scene, progress=False)
         sim.advance(800 if case == "rod" else 8)     # the rod: t = 1, strands in contact
         start = sim.state_dict()
+        # back to the start after at most HORIZON steps: the vortex pair collapses at t = 0.78
+        horizon = min(sim.total_steps, sim.step + HORIZON)
 
         def call():                  # one block of CHECK_EVERY steps, its check included
-            if sim.step + 2 * CHECK_EVERY > sim.total_steps:
+            if sim.step + 2 * CHECK_EVERY > horizon:
                 sim.load_state(start)
             sim.advance(sim.step + CHECK_EVERY)
     setup = time.perf_counter() - t0
