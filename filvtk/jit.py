@@ -7,7 +7,7 @@ code, which is what runs without numba (ParaView's Python, a platform without a 
 and what the tests compare the compiled kernels with.  The two agree to rounding (the compiled
 loops sum in another order), not bitwise.
 
-The compiled loops may call ``numpy.fft`` (the rod's tension solve does): rocket-fft, part of
+The compiled loops may call ``numpy.fft`` (the rod's do): rocket-fft, part of
 the same extra, makes numpy's own FFT (pocketfft, bitwise numpy's) callable in numba, so a
 whole solve with its transforms is one compiled call.  ``FILVTK_JIT=numpy`` forces the numpy
 code, ``FILVTK_JIT=numba`` requires numba and rocket-fft (a SceneError naming the one that is
