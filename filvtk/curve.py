@@ -440,9 +440,12 @@ _PHASES: dict[tuple[int, int], np.ndarray] = {}
 
 
 def _moment_phases(n: int, order: int) -> np.ndarray:
-    """(p, n//2 + 1) real-FFT multipliers giving the Magnus moments of a cell from f."""
+    """(p, n//2 + 1) real-FFT multipliers giving the Magnus moments of a cell from f (a
+    ValueError for an order other than 4 or 6)."""
     phases = _PHASES.get((n, order))
     if phases is None:
+        if order not in _MOMENT_WEIGHTS:
+            raise ValueError(f"Magnus order must be 4 or 6, got {order!r}")
         kr = np.arange(n // 2 + 1, dtype=float)
         h = TWO_PI / n
         delta = _GAUSS_NODES[order][:, None] * h
@@ -630,16 +633,12 @@ def frames_and_points(L: float, psi: np.ndarray, omega, frame0, X0, order: int =
 def _one_frame_factors(n: int, order: int) -> tuple:
     """The constant arguments of ONE_FRAME for n points and a Magnus order: the complex FFT's
     phase factors of the moments, the moments of a constant 1, Im 1/(ik) of the real FFT."""
-    if order not in _MOMENT_WEIGHTS:
-        raise ValueError(f"Magnus order must be 4 or 6, got {order!r}")
     phases = _moment_phases(n, order)
     return full_phases(phases, n), phases[:, 0].real.copy(), cached_grid(n)._inv_ikr.imag.copy()
 
 
 def _moments(L, psi, omega, order):
     """N, L / 2 pi and the Magnus moments of the generator (scaled psi.real, psi.imag, omega)."""
-    if order not in _MOMENT_WEIGHTS:
-        raise ValueError(f"Magnus order must be 4 or 6, got {order!r}")
     n = psi.shape[-1]
     scale = L / TWO_PI
     generator = np.empty((3, n))
@@ -687,6 +686,4 @@ def reconstruct_many(lengths, psi, omega, frames0, X0, shifts, order: int = 6, w
 def many_frames_work(nf: int, n: int, order: int = 6) -> ManyFrames:
     """The transforms and buffers of :func:`reconstruct_many` (with numba) for nf filaments of
     n points and a Magnus order."""
-    if order not in _MOMENT_WEIGHTS:
-        raise ValueError(f"Magnus order must be 4 or 6, got {order!r}")
     return ManyFrames(nf, n, _moment_phases(n, order), cached_grid(n)._inv_ikr.imag)

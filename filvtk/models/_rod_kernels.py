@@ -12,8 +12,6 @@ with.
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from .. import jit
@@ -320,9 +318,8 @@ class RodKernels(PlanOwner):
         tension.iterations = self.tail_k(
             dpsi, psi, cpsi, e, es, kappa2, rhs, b, omega_ss, gg if forced else dpsi, forced,
             rod.A, rod.C, rod.eta1, rod.C / rod.eta2, ik, rod._m_wi, rod._inv_ks, rod._m_zeta,
-            cphase, psi_g, slaving, zeta, rod._slaving, rod._tau, math.nan if t is None else t,
-            store, tension.history, tension.times, tension.ks2, tension.iks, tension.weights,
-            tension.tol2, tension.max_iter, self._cb, self._rb)
+            cphase, psi_g, slaving, zeta, rod._slaving, rod._tau,
+            *tension.compiled_arguments(t, store), self._cb, self._rb)
         lam, q, w, c, theta, omega_t_hat, psig_t_hat, slaving_t = self._tail
         return (psi, omega, omega_hat, omega_s, wbar, kappa2, q, w, c, lam, parts, theta,
                 omega_t_hat, psig_t_hat, slaving_t)

@@ -55,6 +55,13 @@ class TensionSolver(PlanOwner):
         """The compiled solve (its FFTs inside, :func:`_solve`), None without numba."""
         return {"_fast": SOLVE.get()}
 
+    def compiled_arguments(self, t: float | None, store: bool) -> tuple:
+        """The arguments of the compiled :func:`_solve` after (v, rhs): the time (nan for
+        None), ``store``, and this solver's history, times, operators and tolerance (the
+        history and times updated in place by the call)."""
+        return (math.nan if t is None else t, store, self.history, self.times, self.ks2,
+                self.iks, self.weights, self.tol2, self.max_iter)
+
     def guess(self, t: float | None) -> np.ndarray:
         """Initial guess at time t: Lagrange extrapolation of the last solutions in time (when
         they are at distinct earlier times, not too far back), else the last solution."""
@@ -73,9 +80,7 @@ class TensionSolver(PlanOwner):
         residual norm sum w_k M_k |r_k|^2 is one dot product of the residual's spectrum, seen as
         real pairs, with the weights w M repeated."""
         if self._fast is not None:
-            x, x_s, self.iterations = self._fast(
-                v, rhs, math.nan if t is None else t, store, self.history, self.times, self.ks2,
-                self.iks, self.weights, self.tol2, self.max_iter)
+            x, x_s, self.iterations = self._fast(v, rhs, *self.compiled_arguments(t, store))
             return x, x_s
         n, ks2 = self.n, self.ks2
         b = -rhs
