@@ -222,7 +222,7 @@ def test_event_stream_lines(tmp_path):
 
 
 # --------------------------------------------------------------------------- the command line
-CLI_SET = ["--set", "time.end=0.6", "--set", "grid.points=128", "--set", "output.every=0.05",
+CLI_SET = ["--set", "time.end=0.6", "--set", "grid.points=512", "--set", "output.every=0.05",
            "--set", "output.checkpoint_every=0.2"]
 BAR = re.compile(r"clover: +\d+%\|.*\| \d+/480 \[\d\d:\d\d<\d\d:\d\d, +[\d.]+step/s, "
                  r"t=[\d.]+/0\.6 dt=0\.00125\]")          # the time and the step in use
