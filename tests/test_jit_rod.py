@@ -62,6 +62,30 @@ def test_compiled_rod_rates_match_numpy_in_contact(clover, monkeypatch):
 
 
 @needs_numba
+def test_one_compiled_rods_fields_are_its_last_evaluation(clover):
+    """The fields of a frame after explicit() of the same state (read from the compiled rod's
+    buffers: two compiled calls around the effects) are those of a fresh evaluation of that
+    state, and those of another state are that state's."""
+    model = clover.model
+    u, t = clover.stepper.u.copy(), clover.time
+    model.explicit(t, u)
+    assert model._last[2] is None                     # the fields are in the rod's buffers
+    fils, _, diag = model.fields(t, u)
+    model._last = (None, None, None)                  # force a fresh evaluation
+    fresh, _, diag0 = model.fields(t, u)
+    for name in ("curvature", "kappa1", "twist", "velocity", "contact_force", "X"):
+        a, b = fils[0][name], fresh[0][name]
+        assert np.abs(a - b).max() <= 1e-12 * max(np.abs(b).max(), 1.0), name
+    for name in ("elastic_energy", "dissipation", "total_twist", "max_tension"):
+        assert diag[name] == pytest.approx(diag0[name], rel=1e-12, abs=1e-14), name
+    v = u.copy()
+    v[1] += 1e-3                                      # another state: its own fields
+    model.explicit(t, v)
+    other, _, _ = model.fields(t, v)
+    assert np.abs(other[0]["curvature"] - fresh[0]["curvature"]).max() > 1e-6
+
+
+@needs_numba
 def test_compiled_tension_solves_the_tension_problem(monkeypatch):
     """(d_ss - V) Lambda = rhs is solved to the CG tolerance, as by the numpy iteration."""
     from filvtk.models.tension import TensionSolver

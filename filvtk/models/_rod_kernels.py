@@ -15,9 +15,11 @@ from __future__ import annotations
 import numpy as np
 
 from .. import jit
-from ..curve import frames_and_points
+from .._many_frames import ONE_FRAME, _one_frame
+from ..curve import _one_frame_factors, frames_and_points
 from ..jit import Kernel
 from ..spectral import PlanOwner
+from .base import TWO_PI
 from .tension import SOLVE, _solve
 
 __all__ = ["RodKernels", "available"]
@@ -247,6 +249,51 @@ def _rates(u, ps, om, sl, ichi, fr, sigma, psig_t_hat, filt, omega_hat, half_sig
         out[fr + 9 + j] = w0 * t + qr * un + qi * v
 
 
+def _front(u, ps, om, sl, m_omega, iks, inyq, turn_twist, A, C, cb, rb, points, scale, fr, x0,
+           phases, constant, inv_k):
+    """:func:`_head` and, when ``points``, the reconstruction from the spectrum of psi it
+    leaves in cb (:data:`filvtk._many_frames.ONE_FRAME`, base frame and point from u) in one
+    compiled call; returns (wbar, X (N, 3), frames (N, 3, 3)), empty arrays without points."""
+    wbar = _head(u, ps, om, sl, m_omega, iks, inyq, turn_twist, A, C, cb, rb)
+    if not points:
+        return wbar, np.empty((0, 3)), np.empty((0, 3, 3))
+    frame0, x0r = np.empty((3, 3)), np.empty(3)
+    for a in range(3):
+        x0r[a] = u[x0 + a].real
+        for b in range(3):
+            frame0[a, b] = u[fr + 3 * a + b].real
+    X, frames = _one_frame(scale, cb[12], wbar - turn_twist, frame0, x0r, phases, constant,
+                           inv_k)
+    return wbar, X, frames
+
+
+def _back(u, ps, om, sl, ichi, fr, force, frames, forced, cconst, rconst, A, C, e1, spin,
+          coef, tau, shift, nyq4, t, store, history, times, ks2, iks_r, weights, tol2,
+          max_iter, cb, rb, out):
+    """:func:`_force_terms` (when ``forced``), :func:`_tail` and :func:`_rates` with the
+    symbol of psi (:func:`_stiff`) in one compiled call, on the fields :func:`_front` left in
+    cb and rb: the explicit rate into out; returns the CG iterations.  cconst: the rows iks,
+    m_wi, filter, half_sigma_omega; rconst: inv_ks, m_zeta, ks (:data:`_CONSTANTS`)."""
+    n = rconst.shape[1]
+    iks, m_wi, filt, half_sigma_omega = cconst[0], cconst[1], cconst[2], cconst[3]
+    inv_ks, m_zeta, ks = rconst[0], rconst[1], rconst[2]
+    gg = _force_terms(frames, force, filt, cb[5], iks) if forced else cb[6:10]
+    iterations = _tail(cb[6:9], cb[4], cb[9], cb[10], cb[11], rb[4], rb[6], rb[5], rb[2], gg,
+                       forced, A, C, e1, spin, cb[5], m_wi, inv_ks, m_zeta, cb[3], cb[2],
+                       cb[1], rb[3], coef, tau, t, store, history, times, ks2, iks_r, weights,
+                       tol2, max_iter, cb, rb)
+    wbar = cb[0, 0].real / n
+    sigma = np.empty(n, dtype=np.complex128)
+    _stiff(ks, wbar - shift, A, C * wbar, e1, nyq4, sigma)
+    _rates(u, ps, om, sl, ichi, fr, sigma, cb[16], filt, cb[0], half_sigma_omega, cb[15],
+           cb[17], -spin * rb[1, 0], cb[14, 0], cb[13, 0], rb[8, 0], out)
+    return iterations
+
+
+#: the rod's constant rows that :func:`_back` takes packed (complex, then real)
+_CONSTANTS = (("_iks", "_m_wi", "_filter", "_half_sigma_omega"), ("_inv_ks", "_m_zeta", "_ks"))
+
+
 _SHAPE, _DERIVS, _MOMENTS = Kernel(_shape), Kernel(_derivatives), Kernel(_moments)
 _COMPONENTS, _FILTERED, _FORCED = Kernel(_components), Kernel(_filtered), Kernel(_forced_rhs)
 _VELOCITIES, _SPINS, _RATE = Kernel(_velocities), Kernel(_spins), Kernel(_curvature_rate)
@@ -255,6 +302,9 @@ _HEAD = Kernel(_head, calls={"_shape": _SHAPE, "_derivatives": _DERIVS, "_moment
 _FORCE_TERMS = Kernel(_force_terms, calls={"_components": _COMPONENTS, "_filtered": _FILTERED})
 _TAIL = Kernel(_tail, calls={"_velocities": _VELOCITIES, "_spins": _SPINS,
                              "_curvature_rate": _RATE, "_forced_rhs": _FORCED, "_solve": SOLVE})
+_FRONT = Kernel(_front, calls={"_head": _HEAD, "_one_frame": ONE_FRAME})
+_BACK = Kernel(_back, calls={"_force_terms": _FORCE_TERMS, "_tail": _TAIL, "_stiff": _STIFF,
+                             "_rates": _RATES})
 
 
 class RodKernels(PlanOwner):
@@ -269,7 +319,10 @@ class RodKernels(PlanOwner):
     def __init__(self, rod):
         self.rod = rod
         self.head_k, self.force_k, self.tail_k = _HEAD.get(), _FORCE_TERMS.get(), _TAIL.get()
-        self.rates_k = _RATES.get()
+        self.rates_k, self.front_k, self.back_k = _RATES.get(), _FRONT.get(), _BACK.get()
+        self.wbar = 0.0
+        self._factors = _one_frame_factors(rod.grid.n, 4)
+        self._none = (np.empty((0, 3)), np.empty((0, 3, 3)))      # the force and frames of none
         vars(self).update(self._fresh())
 
     def _fresh(self) -> dict:
@@ -282,7 +335,43 @@ class RodKernels(PlanOwner):
                  r["rhs"])
         tail = (r["tension"], c["q"], r["w"], c["c"], r["theta"], c["omega_t_hat"],
                 c["psig_t_hat"], c["slaving_t"])
-        return {"_cb": cb, "_rb": rb, "_before": before, "_after": after, "_tail": tail}
+        consts = tuple(np.array([getattr(self.rod, name) for name in names])
+                       for names in _CONSTANTS)
+        return {"_cb": cb, "_rb": rb, "_before": before, "_after": after, "_tail": tail,
+                "_consts": consts}
+
+    def front(self, u: np.ndarray, points: bool) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`head` and, when ``points``, :meth:`points` as one compiled call: (X, frames)
+        (new arrays; empty without points), the fields in this rod's buffers for
+        :meth:`back`."""
+        rod = self.rod
+        self.wbar, X, frames = self.front_k(
+            u, rod._ps.start, rod._om.start, rod._sl.start, rod._m_omega, rod._iks, rod._inyq,
+            rod._turn_twist, rod.A, rod.C, self._cb, self._rb, points, rod.length / TWO_PI,
+            rod._fr.start, rod._x0.start, *self._factors)
+        return X, frames
+
+    def back(self, u: np.ndarray, t: float, store: bool, force: np.ndarray | None,
+             frames: np.ndarray) -> np.ndarray:
+        """:meth:`force_terms`, :meth:`tail` and :meth:`rates` after :meth:`front` as one
+        compiled call: the explicit rate (a new array)."""
+        rod, forced = self.rod, force is not None
+        force, frames = (np.ascontiguousarray(force), frames) if forced else self._none
+        f = np.empty(rod.layout.size, dtype=complex)
+        rod.tension.iterations = self.back_k(
+            u, rod._ps.start, rod._om.start, rod._sl.start, rod._ichi, rod._fr.start, force,
+            frames, forced, *self._consts, rod.A, rod.C, rod.eta1, rod.C / rod.eta2,
+            rod._slaving, rod._tau, rod._turn_twist, -(rod.A / rod.eta1) * rod._k_nyq**4,
+            *rod.tension.compiled_arguments(t, store), self._cb, self._rb, f)
+        return f
+
+    def fields(self, parts) -> tuple:
+        """The fields of the last evaluation (the buffers), as :meth:`tail` returns them."""
+        lam, q, w, c, theta, omega_t_hat, psig_t_hat, slaving_t = self._tail
+        omega_hat, omega, omega_s, psi = self._before[0], self._before[1], self._before[2], \
+            self._before[8]
+        return (psi, omega, omega_hat, omega_s, self.wbar, self._after[4], q, w, c, lam, parts,
+                theta, omega_t_hat, psig_t_hat, slaving_t)
 
     def sigma_psi(self, wbar: float) -> np.ndarray:
         """Rod._sigma_psi's symbol at <omega> = wbar (a new array)."""
@@ -320,9 +409,8 @@ class RodKernels(PlanOwner):
             rod.A, rod.C, rod.eta1, rod.C / rod.eta2, ik, rod._m_wi, rod._inv_ks, rod._m_zeta,
             cphase, psi_g, slaving, zeta, rod._slaving, rod._tau,
             *tension.compiled_arguments(t, store), self._cb, self._rb)
-        lam, q, w, c, theta, omega_t_hat, psig_t_hat, slaving_t = self._tail
-        return (psi, omega, omega_hat, omega_s, wbar, kappa2, q, w, c, lam, parts, theta,
-                omega_t_hat, psig_t_hat, slaving_t)
+        self.wbar = wbar
+        return self.fields(parts)
 
     def rates(self, u: np.ndarray, r) -> np.ndarray:
         """Rod.rates: the explicit part of the state's time derivative (a new array)."""

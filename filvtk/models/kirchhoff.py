@@ -118,6 +118,14 @@ class KirchhoffRod(Model):
         return self._sigma
 
     def explicit(self, t: float, u: np.ndarray) -> np.ndarray:
+        fast = self.rods[0]._fast if self.nf == 1 else None
+        if fast is not None:              # one compiled rod: two calls around the effects
+            X, frames = fast.front(u, bool(self.effects))
+            force = self._force(t, Geometry(X[None], frames[None, :, 0], self._lengths)) \
+                if self.effects else None
+            f = fast.back(u, t, True, None if force is None else force[0], frames)
+            self._last = (t, u.copy(), None)     # None: its fields are in the rod's buffers
+            return f
         rates = self._evaluate(u, t, store=True)
         self._last = (t, u.copy(), rates)        # fields() of the same state reuses it
         if self.nf == 1:
@@ -174,6 +182,8 @@ class KirchhoffRod(Model):
         if last_t != t or not np.array_equal(last_u, u):
             rates = self._evaluate(u, t, store=False)
             self._last = (t, u.copy(), rates)      # a compiled rod's evaluation reuses buffers
+        elif rates is None:                        # explicit() of one compiled rod
+            rates = (self.rods[0].last_rates(self.last_contributions),)
         out = [rod.fields(v, r) for rod, v, r in zip(self.rods, self._parts(u), rates,
                                                        strict=True)]
         fils = [fil for fil, _ in out]

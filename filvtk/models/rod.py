@@ -352,6 +352,10 @@ class Rod:
         return _Rates(psi, omega, omega_hat, omega_s, wbar, kappa2, q, w, c, lam, parts, theta,
                       oth, fft(psig_t), slaving_t)
 
+    def last_rates(self, parts) -> _Rates:
+        """The compiled rod's last evaluation (its buffers), with the effects' ``parts``."""
+        return _Rates(*self._fast.fields(parts))
+
     # --- output and guards ---------------------------------------------------------------------
     def fields(self, u: np.ndarray, r: _Rates) -> tuple[dict, dict]:
         """(point arrays in the material frame, this rod's diagnostics) at state u."""
