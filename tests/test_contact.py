@@ -7,6 +7,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from filvtk import jit
 from filvtk.effects.contact import ContactForce, RampLaw, ThesisLaw, contact_pairs, index_gap
 from filvtk.schema import Params
 
@@ -28,9 +29,20 @@ def brute_pairs(X: np.ndarray, cutoff: float, exclude: int) -> set[tuple[int, in
     return set(zip(i[keep].tolist(), j[keep].tolist(), strict=True))
 
 
+@pytest.fixture(params=["compiled", "kdtree"])
+def search(request, monkeypatch):
+    """The neighbour search of contact_pairs: the compiled cell list (with numba) or the k-d
+    tree (without)."""
+    if request.param == "compiled" and not jit.enabled():
+        pytest.skip("numba not installed or switched off")
+    if request.param == "kdtree":
+        monkeypatch.setattr(jit, "_ENABLED", False)
+    return request.param
+
+
 @pytest.mark.parametrize("seed", range(6))
 @pytest.mark.parametrize("n", [64, 300])
-def test_neighbour_search_matches_brute_force(seed, n):
+def test_neighbour_search_matches_brute_force(seed, n, search):
     X = random_curve(n, seed)
     spacing = np.median(np.linalg.norm(np.diff(X, axis=0), axis=1))
     for cutoff, exclude in [(10 * spacing, 20), (25 * spacing, 5), (3 * spacing, 0)]:
@@ -129,7 +141,7 @@ def brute_rod_pairs(X: np.ndarray, cutoff: float, exclude: int, rods: int) -> se
 
 
 @pytest.mark.parametrize("seed", range(4))
-def test_pairs_of_several_rods_match_brute_force(seed):
+def test_pairs_of_several_rods_match_brute_force(seed, search):
     """Nodes of one rod are excluded by their index distance; nodes of two rods never are."""
     rods, n = 3, 80
     X = np.concatenate([random_curve(n, seed + 10 * k, scale=0.5) for k in range(rods)])
@@ -141,6 +153,25 @@ def test_pairs_of_several_rods_match_brute_force(seed):
         assert any(a // n != b // n and a % n == b % n for a, b in expected)  # index gap 0
         order = np.lexsort((pairs[:, 1], pairs[:, 0]))
         assert np.array_equal(order, np.arange(len(pairs)))
+
+
+def test_search_of_rods_far_apart_and_of_a_non_finite_point(search):
+    """Two rods 1e4 apart (a box of too many cells for a table: the binary search) find their
+    own pairs only, and so do they spread over 1e17 cut-offs (larger cells); a point that is
+    not finite is a ValueError (the rod then stops as unstable), not a wrong list."""
+    n = 100
+    X = np.concatenate([random_curve(n, 3), random_curve(n, 4) + [1e4, 0.0, 5e3]])
+    spacing = np.median(np.linalg.norm(np.diff(X[:n], axis=0), axis=1))
+    pairs = contact_pairs(X, 10 * spacing, 5, 2)
+    assert set(map(tuple, pairs.tolist())) == brute_rod_pairs(X, 10 * spacing, 5, 2)
+    assert len(pairs) and np.all(pairs[:, 0] // n == pairs[:, 1] // n)
+    Y = X.copy()
+    Y[n:] *= 1e12                                     # spread over 1e17 cut-offs
+    assert set(map(tuple, contact_pairs(Y, 10 * spacing, 5, 2).tolist())) == \
+        brute_rod_pairs(Y, 10 * spacing, 5, 2)
+    X[7, 1] = np.nan
+    with pytest.raises(ValueError):
+        contact_pairs(X, 10 * spacing, 5, 2)
 
 
 def test_rods_of_different_lengths_feel_minus_the_gradient_without_net_force():

@@ -17,20 +17,20 @@ the pair forces cancel (no net force).  Two laws (distances in grid spacings ds)
   ``cutoffs`` = [[r, M], ...] (M(d) = M_k for the smallest r_k > d, 0 beyond the largest r),
   phi(d) = int_d^inf M(x) x^(1-p) dx.
 
-Neighbours: pairs within the cut-off are found with a k-d tree (O(N log N)) into a Verlet
-list with a skin, which is rebuilt only when some node has moved more than half the skin since
-the last build; each evaluation then costs O(number of listed pairs).  Every listed pair is
-evaluated (the force is zero beyond the cut-off) and the pair forces are summed per node in
-the list's sorted order, where an inactive pair adds an exact zero, so the result does not
-depend on when the list was rebuilt (restarts stay bitwise identical).  Imports only numpy and
-scipy.
+Neighbours: pairs within the cut-off are found with a cell list (compiled, with numba) or a
+k-d tree (scipy, without; O(N log N) both) into a Verlet list with a skin, which is rebuilt
+only when some node has moved more than half the skin since the last build; each evaluation
+then costs O(number of listed pairs).  Every listed pair is evaluated (the force is zero beyond
+the cut-off) and the pair forces are summed per node in the list's sorted order, where an
+inactive pair adds an exact zero, so the result does not depend on when the list was rebuilt
+(restarts stay bitwise identical).  Imports only numpy (and scipy.spatial without numba).
 """
 
 from __future__ import annotations
 
 import numpy as np
-from scipy.spatial import cKDTree
 
+from .._pair_search import CELL_PAIRS
 from ..errors import UnstableRun
 from ..jit import Kernel
 from ..parts import Contribution, Effect
@@ -52,10 +52,18 @@ def contact_pairs(X: np.ndarray, cutoff: float, exclude, rods: int = 1) -> np.nd
     ``X`` (M, 3) holds ``rods`` rods of n = M / rods nodes each, one after the other (point p is
     node p mod n of rod p // n).  Two nodes of one rod interact when their periodic index
     distance exceeds ``exclude`` (an int, or one per rod); nodes of two different rods always
-    do.  Returns an (K, 2) int array sorted by (p, q).  A k-d tree query with the cut-off:
-    O(M log M) for rods whose nodes are spread at equal arclength.
+    do.  Returns an (K, 2) int array sorted by (p, q).  With numba a compiled cell list
+    (:data:`filvtk._pair_search.CELL_PAIRS`), else a k-d tree query with the cut-off (the same
+    pairs): O(M log M) for rods whose nodes are spread at equal arclength.
     """
     m = len(X)
+    kernel = CELL_PAIRS.get()
+    if kernel is not None:
+        excl = np.ascontiguousarray(np.broadcast_to(np.asarray(exclude, dtype=np.int64),
+                                                    (rods,)))
+        return kernel(np.ascontiguousarray(X, dtype=float), float(cutoff), excl, m // rods)
+    from scipy.spatial import cKDTree  # here (without numba): scipy.spatial costs 0.3-0.5 s
+
     pairs = cKDTree(X).query_pairs(cutoff, output_type="ndarray")     # p < q, in tree order
     if rods == 1:
         pairs = pairs[index_gap(pairs[:, 0], pairs[:, 1], m) > exclude]
