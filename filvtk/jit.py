@@ -65,6 +65,23 @@ def backend() -> str:
     return "numba" if enabled() else "numpy"
 
 
+def _import_rocket_fft() -> None:
+    """Import rocket-fft without its ``scipy.fft`` overloads (the kernels call ``numpy.fft``
+    only; rocket-fft imports scipy.fft when it can, 0.25 s of every run's start), unless
+    scipy.fft is imported already: then rocket-fft registers both as usual."""
+    import sys
+
+    if "rocket_fft" in sys.modules or "scipy.fft" in sys.modules:
+        return
+    sys.modules["scipy.fft"] = None            # ``import scipy.fft`` raises ImportError
+    try:
+        import rocket_fft  # noqa: F401
+    except ImportError:                        # numba then runs without it (FILVTK_JIT checks)
+        pass
+    finally:
+        del sys.modules["scipy.fft"]
+
+
 class Kernel:
     """A loop function compiled by numba on first use (None without numba).
 
@@ -96,6 +113,7 @@ class Kernel:
         if self._compiled is None:
             import numba
 
+            _import_rocket_fft()
             for name, kernel in self.calls.items():
                 self.fn.__globals__[name] = kernel.get()
             self._compiled = numba.njit(cache=True, nogil=True, error_model="numpy",

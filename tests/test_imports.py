@@ -11,6 +11,7 @@ is inside it.  Nothing is allowed to close a circle.
 from __future__ import annotations
 
 import ast
+import importlib.util
 import json
 import subprocess
 import sys
@@ -205,3 +206,25 @@ def test_the_core_and_the_simulation_import_no_vtk(tmp_path):
     assert loaded == []
     assert {"pyvista", "vtkmodules"} <= set(after)
     assert (tmp_path / "checkpoint.h5").stat().st_size > 0
+
+
+SCIPY_PROBE = """
+import json, sys
+from filvtk import Simulation, jit, load_scene
+
+sim = Simulation(load_scene("examples/clover.toml", overrides={"time.end": 0.3}), progress=False)
+frames = list(sim.frames())
+assert sim.model.effects[0].rebuilds > 0                  # the neighbour search ran
+print(json.dumps([jit.backend(), sorted(m for m in ("scipy.spatial", "scipy.fft")
+                                        if m in sys.modules)]))
+"""
+
+
+@pytest.mark.skipif(importlib.util.find_spec("numba") is None, reason="numba not installed")
+def test_a_compiled_clover_imports_neither_scipy_spatial_nor_scipy_fft():
+    """With numba the contact's neighbour search is compiled and rocket-fft leaves scipy.fft
+    alone: a clover run does not import scipy.spatial (0.3-0.5 s) or scipy.fft (0.25 s)."""
+    out = subprocess.run([sys.executable, "-c", SCIPY_PROBE], cwd=ROOT, capture_output=True,
+                         text=True, check=True).stdout
+    backend, loaded = json.loads(out.splitlines()[-1])
+    assert backend == "numba" and loaded == []
