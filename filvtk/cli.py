@@ -436,12 +436,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    import os
     import warnings
-
-    # one BLAS thread (unless the user chose): the small products of a run gain nothing from a
-    # pool, whose threads spin after each call (7 % more CPU for the clover on two cores)
-    os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
     warnings.formatwarning = lambda message, *args, **kw: f"filvtk: warning: {message}\n"
     parser = build_parser()
