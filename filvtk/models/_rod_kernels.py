@@ -4,7 +4,8 @@
 ``tail`` and ``rates`` with the same formulas, each one compiled call: the pointwise work
 between the FFTs as a few fused loops and the FFTs themselves (numpy's, through rocket-fft)
 inside, instead of about a hundred numpy calls (the rod's step at N = 256 is per-call
-overhead).  The results agree with the numpy code to rounding (the loops associate some
+overhead); ``front`` and ``back`` chain them, the model's one rod evaluated in two calls
+around its effects.  The results agree with the numpy code to rounding (the loops associate some
 products differently, e.g. numpy's complex multiply uses fused multiply-adds); the rod keeps
 its numpy code, which runs without numba and which ``tests/test_jit_rod.py`` compares these
 with.
@@ -310,11 +311,14 @@ _BACK = Kernel(_back, calls={"_force_terms": _FORCE_TERMS, "_tail": _TAIL, "_sti
 class RodKernels(PlanOwner):
     """Rod.head, points, force_terms, tail and rates of one rod, each one compiled call with its
     transforms inside (numpy's FFT in numba through rocket-fft; the same formulas and returns),
-    the tail with the tension solve on the rod's solver's arrays.  The evaluation's fields live in
-    buffers of this rod's own (no array made or returned per call: numba takes about 0.6 us to
-    box each array it returns), valid until the rod's next evaluation; the rates and the
-    output fields made from them are new arrays (a copy of the rod makes its own buffers).
-    ``KirchhoffRod`` keeps its last evaluation for the output of the same state only."""
+    the tail with the tension solve on the rod's solver's arrays; and the whole evaluation of
+    one rod as two such calls around its effects, :meth:`front` and :meth:`back` (the same
+    compiled functions in the same order: bitwise the parts' results).  The evaluation's
+    fields live in buffers of this rod's own (no array made or returned per call: numba takes
+    about 0.6 us to box each array it returns), valid until the rod's next evaluation; the
+    rates and the output fields made from them are new arrays (a copy of the rod makes its own
+    buffers).  ``KirchhoffRod`` keeps its last evaluation for the output of the same state
+    only."""
 
     def __init__(self, rod):
         self.rod = rod
@@ -368,8 +372,7 @@ class RodKernels(PlanOwner):
     def fields(self, parts) -> tuple:
         """The fields of the last evaluation (the buffers), as :meth:`tail` returns them."""
         lam, q, w, c, theta, omega_t_hat, psig_t_hat, slaving_t = self._tail
-        omega_hat, omega, omega_s, psi = self._before[0], self._before[1], self._before[2], \
-            self._before[8]
+        omega_hat, omega, omega_s, psi = (self._before[i] for i in (0, 1, 2, 8))
         return (psi, omega, omega_hat, omega_s, self.wbar, self._after[4], q, w, c, lam, parts,
                 theta, omega_t_hat, psig_t_hat, slaving_t)
 

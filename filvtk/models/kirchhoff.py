@@ -8,6 +8,8 @@ takes every rod up to its centreline (:meth:`Rod.head`, :meth:`Rod.points`), the
 effects once on all rods together (so that contact acts between rods as well as within one),
 then finishes every rod with its share of the summed force density (:meth:`Rod.force_terms`,
 :meth:`Rod.tail`).  Without effects each rod is evaluated in one go (:meth:`Rod.evaluate`).
+One compiled rod (numba) takes the same steps as two compiled calls around its effects
+(``RodKernels.front`` and ``back``), its fields for a frame read from the rod's buffers.
 
 Diagnostics: ``length`` per rod; ``energy`` (elastic plus the effects' potentials),
 ``elastic_energy``, ``dissipation`` summed over the rods; ``total_twist``, ``writhe``, ``link``
