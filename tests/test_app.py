@@ -309,7 +309,8 @@ def progress_value(page) -> float:
 
 
 def test_stop_is_stopped_and_resume_finishes_the_run_bitwise(plectoneme, server, tmp_path):
-    """A longer run (output every 0.5: 8 of them in quick mode) shows its progress from the
+    """A longer run (output every 0.5: 8 of them in quick mode; dt / 4, so that it is still
+    running, at about a third, when Stop is pressed) shows its progress from the
     run's events (the bar and 't = ... steps/s') beside the 3-D view, both in sight at 1400 x
     900 without scrolling; Stop ends it as 'stopped' (not failed) with a checkpoint; Resume
     continues it to the end, and the folder equals an uninterrupted filvtk run of the same
@@ -321,8 +322,8 @@ def test_stop_is_stopped_and_resume_finishes_the_run_bitwise(plectoneme, server,
     wait_text(page, "#message", "press Run")
     text = wait_value(page, "#scene-text", "kirchhoff")
     long = text.replace('name  = "plectoneme"', 'name  = "stoppable"').replace(
-        "every = 0.1", "every = 0.5")
-    assert long.count("stoppable") == 1 and "every = 0.5" in long
+        "every = 0.1", "every = 0.5").replace("dt     = 0.00125", "dt     = 0.0003125")
+    assert long.count("stoppable") == 1 and "every = 0.5" in long and "0.0003125" in long
     page.fill("#scene-text", long)
     assert page.is_disabled("#resume-button")
     page.click("#run-button")
@@ -346,7 +347,7 @@ def test_stop_is_stopped_and_resume_finishes_the_run_bitwise(plectoneme, server,
     assert 3 < stopped_at < 100
     out = server["data"] / "stoppable"
     with h5py.File(out / "checkpoint.h5", "r") as h5:
-        assert 0 < h5["stepper"]["nsteps"][()] < 3200
+        assert 0 < h5["stepper"]["nsteps"][()] < 12800
     assert page.is_enabled("#resume-button")
     page.click("#resume-button")
     page.wait_for_function("document.querySelector('#message').innerText.includes("

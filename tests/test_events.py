@@ -224,8 +224,13 @@ def test_event_stream_lines(tmp_path):
 # --------------------------------------------------------------------------- the command line
 CLI_SET = ["--set", "time.end=0.6", "--set", "grid.points=512", "--set", "output.every=0.05",
            "--set", "output.checkpoint_every=0.2"]
-BAR = re.compile(r"clover: +\d+%\|.*\| \d+/480 \[\d\d:\d\d<\d\d:\d\d, +[\d.]+step/s, "
-                 r"t=[\d.]+/0\.6 dt=0\.00125\]")          # the time and the step in use
+#: the signal test's run: 1920 steps of dt / 4 (0.7 s at N = 512, before the strands touch),
+#: so that the signal sent once the progress passes step 150 finds it running, however fast
+#: the rod steps
+STOP_DT = 0.0003125
+STOP_SET = [*CLI_SET, "--set", f"time.dt={STOP_DT}"]
+BAR = re.compile(r"clover: +\d+%\|.*\| \d+/1920 \[\d\d:\d\d<\d\d:\d\d, +[\d.]+step/s, "
+                 r"t=[\d.]+/0\.6 dt=0\.000313\]")          # the time and the step in use
 
 
 def filvtk_cli(*args, **kw):
@@ -241,10 +246,10 @@ def test_cli_signal_stops_cleanly_and_resume_is_bitwise(tmp_path, signum):
     never stopped, bitwise."""
     scene = EXAMPLES / "clover.toml"
     ref = tmp_path / "ref"
-    assert filvtk_cli("run", scene, "--out", ref, "--quiet", *CLI_SET).returncode == 0
+    assert filvtk_cli("run", scene, "--out", ref, "--quiet", *STOP_SET).returncode == 0
     out = tmp_path / "stopped"
     proc = subprocess.Popen([sys.executable, "-m", "filvtk", "run", str(scene), "--out",
-                             str(out), "--progress", "--events", "-", *CLI_SET],
+                             str(out), "--progress", "--events", "-", *STOP_SET],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             start_new_session=True)
     events = []
@@ -258,23 +263,23 @@ def test_cli_signal_stops_cleanly_and_resume_is_bitwise(tmp_path, signum):
     assert proc.wait(60) == 130, err
     end = events[-1]
     assert end["event"] == "end" and end["status"] == "stopped" and end["exit_code"] == 130
-    k = round(end["time"] / 0.00125)
-    assert 150 <= k < 480 and events[-2] == {"event": "frame", "time": end["time"], "step": k}
+    k = round(end["time"] / STOP_DT)
+    assert 150 <= k < 1920 and events[-2] == {"event": "frame", "time": end["time"], "step": k}
     lines = [ln for ln in re.split(r"[\r\n]+", err) if ln.strip()]
     assert "Traceback" not in err and BAR.search(err), err      # the bar as before
     assert re.fullmatch(rf"filvtk: clover: stopped by {signum.name} at t = {end['time']:.6g} "
                         rf"\(step {k}\), before t = 0\.6; checkpoint written to .*checkpoint"
                         r"\.h5: run the same command with --resume to continue", lines[-1])
     state, frame_time = load_checkpoint(out / "checkpoint.h5")
-    assert int(state["stepper"]["nsteps"]) == k and frame_time == k // 40 * 40 * 0.00125
-    res = filvtk_cli("run", scene, "--out", out, "--resume", "--quiet", *CLI_SET)
+    assert int(state["stepper"]["nsteps"]) == k and frame_time == k // 160 * 160 * STOP_DT
+    res = filvtk_cli("run", scene, "--out", out, "--resume", "--quiet", *STOP_SET)
     assert res.returncode == 0, res.stderr
     with h5py.File(ref / "state.h5", "r") as a, h5py.File(out / "state.h5", "r") as b:
         for name in a:
             assert np.array_equal(a[name][...], b[name][...]), name
     with h5py.File(ref / "checkpoint.h5", "r") as a, h5py.File(out / "checkpoint.h5", "r") as b:
         assert np.array_equal(a["stepper"]["u"][...], b["stepper"]["u"][...])
-        assert a["stepper"]["nsteps"][()] == b["stepper"]["nsteps"][()] == 480
+        assert a["stepper"]["nsteps"][()] == b["stepper"]["nsteps"][()] == 1920
 
 
 def test_cli_events_of_a_whole_run_and_of_bad_input(tmp_path):
