@@ -324,8 +324,8 @@ class RodKernels(PlanOwner):
         self.rod = rod
         self.head_k, self.force_k, self.tail_k = _HEAD.get(), _FORCE_TERMS.get(), _TAIL.get()
         self.rates_k, self.front_k, self.back_k = _RATES.get(), _FRONT.get(), _BACK.get()
-        self.wbar = 0.0
         self._factors = _one_frame_factors(rod.grid.n, 4)
+        self._nyq4 = -(rod.A / rod.eta1) * rod._k_nyq**4       # the symbol's Nyquist entry
         self._none = (np.empty((0, 3)), np.empty((0, 3, 3)))      # the force and frames of none
         vars(self).update(self._fresh())
 
@@ -349,10 +349,8 @@ class RodKernels(PlanOwner):
         (new arrays; empty without points), the fields in this rod's buffers for
         :meth:`back`."""
         rod = self.rod
-        self.wbar, X, frames = self.front_k(
-            u, rod._ps.start, rod._om.start, rod._sl.start, rod._m_omega, rod._iks, rod._inyq,
-            rod._turn_twist, rod.A, rod.C, self._cb, self._rb, points, rod.length / TWO_PI,
-            rod._fr.start, rod._x0.start, *self._factors)
+        _, X, frames = self.front_k(*self._head_arguments(u), points, rod.length / TWO_PI,
+                                    rod._fr.start, rod._x0.start, *self._factors)
         return X, frames
 
     def back(self, u: np.ndarray, t: float, store: bool, force: np.ndarray | None,
@@ -365,7 +363,7 @@ class RodKernels(PlanOwner):
         rod.tension.iterations = self.back_k(
             u, rod._ps.start, rod._om.start, rod._sl.start, rod._ichi, rod._fr.start, force,
             frames, forced, *self._consts, rod.A, rod.C, rod.eta1, rod.C / rod.eta2,
-            rod._slaving, rod._tau, rod._turn_twist, -(rod.A / rod.eta1) * rod._k_nyq**4,
+            rod._slaving, rod._tau, rod._turn_twist, self._nyq4,
             *rod.tension.compiled_arguments(t, store), self._cb, self._rb, f)
         return f
 
@@ -373,7 +371,8 @@ class RodKernels(PlanOwner):
         """The fields of the last evaluation (the buffers), as :meth:`tail` returns them."""
         lam, q, w, c, theta, omega_t_hat, psig_t_hat, slaving_t = self._tail
         omega_hat, omega, omega_s, psi = (self._before[i] for i in (0, 1, 2, 8))
-        return (psi, omega, omega_hat, omega_s, self.wbar, self._after[4], q, w, c, lam, parts,
+        wbar = omega_hat[0].real / self.rod.grid.n        # as the head computes it
+        return (psi, omega, omega_hat, omega_s, wbar, self._after[4], q, w, c, lam, parts,
                 theta, omega_t_hat, psig_t_hat, slaving_t)
 
     def sigma_psi(self, wbar: float) -> np.ndarray:
@@ -381,14 +380,17 @@ class RodKernels(PlanOwner):
         rod = self.rod
         out = np.empty(rod.grid.n, dtype=complex)
         _STIFF.get()(rod._ks, wbar - rod._turn_twist, rod.A, rod.C * wbar, rod.eta1,
-                     -(rod.A / rod.eta1) * rod._k_nyq**4, out)
+                     self._nyq4, out)
         return out
 
-    def head(self, u: np.ndarray) -> tuple:
+    def _head_arguments(self, u: np.ndarray) -> tuple:
+        """The arguments of the compiled head (and of the front, which begins with them)."""
         rod = self.rod
-        wbar = self.head_k(u, rod._ps.start, rod._om.start, rod._sl.start, rod._m_omega,
-                           rod._iks, rod._inyq, rod._turn_twist, rod.A, rod.C, self._cb, self._rb)
-        return self._before + (wbar,) + self._after
+        return (u, rod._ps.start, rod._om.start, rod._sl.start, rod._m_omega, rod._iks,
+                rod._inyq, rod._turn_twist, rod.A, rod.C, self._cb, self._rb)
+
+    def head(self, u: np.ndarray) -> tuple:
+        return self._before + (self.head_k(*self._head_arguments(u)),) + self._after
 
     def points(self, u: np.ndarray, head: tuple) -> tuple[np.ndarray, np.ndarray]:
         """Rod.points from the spectrum of psi that :meth:`head` left in the buffer."""
@@ -412,7 +414,6 @@ class RodKernels(PlanOwner):
             rod.A, rod.C, rod.eta1, rod.C / rod.eta2, ik, rod._m_wi, rod._inv_ks, rod._m_zeta,
             cphase, psi_g, slaving, zeta, rod._slaving, rod._tau,
             *tension.compiled_arguments(t, store), self._cb, self._rb)
-        self.wbar = wbar
         return self.fields(parts)
 
     def rates(self, u: np.ndarray, r) -> np.ndarray:
