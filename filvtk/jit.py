@@ -69,17 +69,41 @@ def _import_rocket_fft() -> None:
     """Import rocket-fft without its ``scipy.fft`` overloads (the kernels call ``numpy.fft``
     only; rocket-fft imports scipy.fft when it can, 0.25 s of every run's start), unless
     scipy.fft is imported already: then rocket-fft registers both as usual."""
-    import sys
+    with _hidden("scipy.fft"):
+        try:
+            import rocket_fft  # noqa: F401
+        except ImportError:                    # numba then runs without it (FILVTK_JIT checks)
+            pass
 
-    if "rocket_fft" in sys.modules or "scipy.fft" in sys.modules:
-        return
-    sys.modules["scipy.fft"] = None            # ``import scipy.fft`` raises ImportError
-    try:
-        import rocket_fft  # noqa: F401
-    except ImportError:                        # numba then runs without it (FILVTK_JIT checks)
-        pass
-    finally:
-        del sys.modules["scipy.fft"]
+
+def _import_numba_arraymath() -> None:
+    """Import numba's numpy functions without scipy.linalg, unless it is imported already:
+    ``numba.np.arraymath`` imports it (0.13 s of every compiled run's start) only to choose
+    BLAS for ``np.convolve`` and ``np.correlate``, which then take numba's own loop; no kernel
+    here calls either, and ``np.dot`` and ``np.linalg`` still import scipy.linalg when a
+    compiled function of the process uses them."""
+    with _hidden("scipy.linalg.cython_blas"):
+        import numba.np.arraymath  # noqa: F401
+
+
+class _hidden:
+    """``with _hidden(name):`` imports of the module ``name`` raise ImportError in the block,
+    unless it is imported already (then nothing changes)."""
+
+    def __init__(self, name: str):
+        import sys
+
+        self.name, self.modules = name, sys.modules
+        self.hide = name not in sys.modules
+
+    def __enter__(self):
+        if self.hide:
+            self.modules[self.name] = None     # ``import name`` raises ImportError
+        return self
+
+    def __exit__(self, *exc) -> None:
+        if self.hide:
+            del self.modules[self.name]
 
 
 class Kernel:
@@ -113,6 +137,7 @@ class Kernel:
         if self._compiled is None:
             import numba
 
+            _import_numba_arraymath()
             _import_rocket_fft()
             for name, kernel in self.calls.items():
                 self.fn.__globals__[name] = kernel.get()

@@ -257,7 +257,7 @@ def test_the_writer_process_plots_at_the_first_frame(scene, frames, tmp_path, no
 def test_the_run_process_plots_only_every_30_s(scene, frames, tmp_path):
     with SyncWriter(open_writer(tmp_path, scene)) as out:
         diagnostics = out.writer.diagnostics
-        assert (diagnostics.plot_interval, diagnostics.plot_first) == (30.0, False)
+        assert diagnostics.plot_interval == 30.0
         out.write(frames[0][0])
         assert not (tmp_path / "diagnostics.png").exists()
     assert (tmp_path / "diagnostics.png").exists()

@@ -8,6 +8,7 @@ past the 30 rows at which the lines lose their dots.
 from __future__ import annotations
 
 import io
+import math
 
 import numpy as np
 import pytest
@@ -135,14 +136,20 @@ def test_the_writer_keeps_its_figure_until_a_new_column(tmp_path):
     assert np.array_equal(pixels(diag.png_path.read_bytes()), pixels(new))
 
 
-def test_plot_first_plots_the_first_frame_then_waits_the_interval(tmp_path):
-    diag = DiagnosticsWriter(tmp_path, plot_interval=3600, plot_first=True)
+def test_plot_if_new_plots_new_rows_at_most_once_an_interval(tmp_path):
+    diag = DiagnosticsWriter(tmp_path, plot_interval=math.inf)
+    assert not diag.plot_if_new(0.0) and not diag.png_path.exists()   # no row yet
     diag.write(frame(0.0))
-    inode = diag.png_path.stat().st_ino                            # plotted at once
+    assert not diag.png_path.exists()                              # not from write()
+    assert diag.plot_if_new(3600)                                  # the first: at once
+    inode = diag.png_path.stat().st_ino
+    assert not diag.plot_if_new(0.0)                               # nothing new since
     diag.write(frame(0.1))
-    assert diag.png_path.stat().st_ino == inode                    # not again before 3600 s
+    assert not diag.plot_if_new(3600)                              # not again before 3600 s
+    assert diag.png_path.stat().st_ino == inode
+    assert diag.plot_if_new(0.0)                                   # the new row, now
+    assert diag.png_path.stat().st_ino != inode
     diag.close()
-    assert diag.png_path.stat().st_ino != inode                    # replaced at close
     (tmp_path / "quiet").mkdir()
     quiet = DiagnosticsWriter(tmp_path / "quiet", plot_interval=3600)
     quiet.write(frame(0.0))

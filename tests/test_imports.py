@@ -212,19 +212,29 @@ SCIPY_PROBE = """
 import json, sys
 from filvtk import Simulation, jit, load_scene
 
+SCIPY = ("scipy.spatial", "scipy.fft", "scipy.linalg")
 sim = Simulation(load_scene("examples/clover.toml", overrides={"time.end": 0.3}), progress=False)
 frames = list(sim.frames())
 assert sim.model.effects[0].rebuilds > 0                  # the neighbour search ran
-print(json.dumps([jit.backend(), sorted(m for m in ("scipy.spatial", "scipy.fft")
-                                        if m in sys.modules)]))
+loaded = sorted(m for m in SCIPY if m in sys.modules)
+
+import numba, numpy as np                                 # a compiled function of the user's
+a, b = np.arange(6.0).reshape(2, 3), np.arange(3.0)
+dot = numba.njit(lambda a, b: np.dot(a, b))(a, b)         # BLAS: scipy.linalg imported now
+conv = numba.njit(lambda a, b: np.convolve(a, b))(b, b)   # numba's loop
+print(json.dumps([jit.backend(), loaded, (dot - a @ b).tolist(),
+                  (conv - np.convolve(b, b)).tolist(), "scipy.linalg" in sys.modules]))
 """
 
 
 @pytest.mark.skipif(importlib.util.find_spec("numba") is None, reason="numba not installed")
-def test_a_compiled_clover_imports_neither_scipy_spatial_nor_scipy_fft():
-    """With numba the contact's neighbour search is compiled and rocket-fft leaves scipy.fft
-    alone: a clover run does not import scipy.spatial (0.3-0.5 s) or scipy.fft (0.25 s)."""
+def test_a_compiled_clover_imports_no_scipy_spatial_fft_or_linalg():
+    """With numba the contact's neighbour search is compiled, rocket-fft leaves scipy.fft alone
+    and numba's numpy functions are imported without scipy.linalg: a clover run does not import
+    scipy.spatial (0.3-0.5 s), scipy.fft (0.25 s) or scipy.linalg (0.13 s).  A compiled
+    function of the process that calls np.dot still gets BLAS, and np.convolve is right."""
     out = subprocess.run([sys.executable, "-c", SCIPY_PROBE], cwd=ROOT, capture_output=True,
                          text=True, check=True).stdout
-    backend, loaded = json.loads(out.splitlines()[-1])
+    backend, loaded, dot, conv, linalg_after = json.loads(out.splitlines()[-1])
+    assert dot == [0.0, 0.0] and conv == [0.0] * 5 and linalg_after
     assert backend == "numba" and loaded == []

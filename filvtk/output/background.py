@@ -8,12 +8,14 @@ sends it through a pipe, strictly in order: a checkpoint reaches the disk only a
 before it, as a resumed run requires.  The child also imports matplotlib at its start, so that
 neither the frames' files, nor the checkpoints, nor that import are on the stepping's critical
 path; only the final ``diagnostics.png`` is (the run waits for it at the end).  To make that
-wait short the child plots early and often, which costs the run nothing (it has a core of its
-own): at the first frame, then every :data:`PLOT_INTERVAL` seconds
-(``DiagnosticsWriter.plot_interval``; the run's own process keeps the writer's 30 s, where a
-plot costs the run its time).  The figure is then built and warm at close (0.15 s on the
-clover, instead of 0.3 s for a first plot), and ``diagnostics.png`` is at most a few seconds
-old while the run goes on.  The run's process builds each frame and pickles it into the pipe
+wait short the child plots whenever it has nothing to write, which costs the run nothing (it
+has a core of its own): once there is a frame, then at most every :data:`PLOT_INTERVAL`
+seconds (``DiagnosticsWriter.plot_if_new``; the run's own process keeps the writer's 30 s,
+where a plot costs the run its time).  The figure is then built and warm at close (0.15 s on
+the clover, instead of 0.3 s for a first plot), and ``diagnostics.png`` is at most a few
+seconds old while the run goes on.  A child that the run keeps busy (the vortex pair's
+frames of 2 x 1024 nodes come faster than it writes them) plots only at close, where an
+earlier plot would have delayed the end of the run by its 0.25 s.  The run's process builds each frame and pickles it into the pipe
 (about 30 us for a 256-node rod); when the child falls behind by :data:`INBOX_SIZE` messages
 and a full pipe, the run waits for it.
 
@@ -37,6 +39,7 @@ fork fails.
 
 from __future__ import annotations
 
+import math
 import multiprocessing
 import os
 import pickle
@@ -315,10 +318,14 @@ def _serve(writer: OutputWriter, conn, parent_conn) -> None:
     threading.Thread(target=_fill_inbox, args=(conn, inbox), name="filvtk-writer-inbox",
                      daemon=True).start()
     _import_plotting()
-    writer.diagnostics.plot_first = True              # builds the figure while the run steps
-    writer.diagnostics.plot_interval = PLOT_INTERVAL
+    diagnostics = writer.diagnostics
+    diagnostics.plot_interval = math.inf              # not after a frame: when idle, below
     try:
-        while (data := inbox.get()) is not None:
+        while True:
+            if inbox.empty():                         # nothing to write: plot, if it is due
+                diagnostics.plot_if_new(PLOT_INTERVAL)
+            if (data := inbox.get()) is None:
+                break
             message = pickle.loads(data)
             kind = message[0]
             if kind == "frame":

@@ -272,7 +272,6 @@ class DiagnosticsWriter:
     plot_interval : least wall time, in seconds, between two plots during the run, counted from
         the writer's start to the first plot (default 30: a short run is plotted once, at
         close; on the clover a plot costs 0.15 s, the first 0.25 s plus matplotlib's import 0.3 s)
-    plot_first : plot at the first frame written already, then every ``plot_interval``
 
     Raises
     ------
@@ -282,18 +281,17 @@ class DiagnosticsWriter:
 
     Notes
     -----
-    ``plot_interval`` and ``plot_first`` are plain attributes, which may be changed at any time:
-    the background writer's child, where a plot costs the run nothing, sets them to a few
-    seconds and True (:mod:`.background`).  One :class:`DiagnosticsFigure` is kept from plot to
+    ``plot_interval`` is a plain attribute, which may be changed at any time: the background
+    writer's process makes it infinite and plots by :meth:`plot_if_new` when it waits for the
+    run (:mod:`.background`).  One :class:`DiagnosticsFigure` is kept from plot to
     plot (a new one when a diagnostic appears later and adds a column); :meth:`close` drops it.
     """
 
     def __init__(self, out_dir: str | os.PathLike, resume_time: float | None = None,
-                 plot_interval: float = 30.0, plot_first: bool = False,
-                 keep: int | None = None):
+                 plot_interval: float = 30.0, keep: int | None = None):
         self.csv_path = Path(out_dir) / "diagnostics.csv"
         self.png_path = Path(out_dir) / "diagnostics.png"
-        self.plot_interval, self.plot_first = plot_interval, plot_first
+        self.plot_interval = plot_interval
         self.columns: list[str] = ["time"]
         self.rows: list[dict[str, float]] = []
         self._csv = None
@@ -314,6 +312,7 @@ class DiagnosticsWriter:
         self._rewrite()
         self._start = _time.monotonic()
         self._last_plot: float | None = None            # monotonic time of the last plot
+        self._plotted = 0                               # the rows it showed
 
     def _format(self, row: dict[str, float]) -> str:
         return ",".join(repr(row[c]) if c in row else "" for c in self.columns) + "\n"
@@ -345,11 +344,19 @@ class DiagnosticsWriter:
             self.plot()
 
     def _plot_due(self) -> bool:
-        """Whether :meth:`write` plots now (``plot_first``, ``plot_interval``)."""
-        if self._last_plot is None and self.plot_first:
-            return True
+        """Whether :meth:`write` plots now (``plot_interval``)."""
         since = self._start if self._last_plot is None else self._last_plot
         return _time.monotonic() - since >= self.plot_interval
+
+    def plot_if_new(self, interval: float) -> bool:
+        """Plot now when rows came since the last plot and ``interval`` seconds have passed
+        since it (or there was none); whether it did.  The background writer's process calls
+        it when it has nothing to write, with ``plot_interval`` infinite (:mod:`.background`)."""
+        if len(self.rows) <= self._plotted or (
+                self._last_plot is not None and _time.monotonic() - self._last_plot < interval):
+            return False
+        self.plot()
+        return True
 
     def table(self) -> dict[str, np.ndarray]:
         """The rows so far as columns (NaN where a row lacks a column)."""
@@ -357,7 +364,7 @@ class DiagnosticsWriter:
 
     def plot(self) -> None:
         """Write ``diagnostics.png`` now (atomically), if there is anything to plot."""
-        self._last_plot = _time.monotonic()
+        self._last_plot, self._plotted = _time.monotonic(), len(self.rows)
         table = plotted(self.table())
         if not self.rows or not _panels(list(table)):
             return
