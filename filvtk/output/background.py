@@ -15,9 +15,9 @@ where a plot costs the run its time).  The figure is then built and warm at clos
 the clover, instead of 0.3 s for a first plot), and ``diagnostics.png`` is at most a few
 seconds old while the run goes on.  A child that the run keeps busy (the vortex pair's
 frames of 2 x 1024 nodes come faster than it writes them) plots only at close, where an
-earlier plot would have delayed the end of the run by its 0.25 s.  The run's process builds each frame and pickles it into the pipe
-(about 30 us for a 256-node rod); when the child falls behind by :data:`INBOX_SIZE` messages
-and a full pipe, the run waits for it.
+earlier plot would have delayed the end of the run by its 0.25 s.  The run's process builds
+each frame and pickles it into the pipe (about 30 us for a 256-node rod); when the child falls
+behind by :data:`INBOX_SIZE` messages and a full pipe, the run waits for it.
 
 An error in the child (a full disk, say: an :class:`~filvtk.errors.OutputError`; or the
 guard's :class:`~filvtk.errors.UnstableRun` on a frame whose Deferred diagnostics break an
