@@ -13,12 +13,16 @@ $(PY):
 	$(PYTHON) -m venv $(VENV)
 	$(PIP) install -U pip
 
+# compileall: the .pyc files a (non-editable) pip install writes, here too where
+# PYTHONDONTWRITEBYTECODE is set (else every run compiles filvtk's modules again: 0.09 s)
 $(VENV)/.demo-installed: pyproject.toml | $(PY)
 	$(PIP) install -e ".[fft,jit]"
+	$(PY) -m compileall -q filvtk
 	touch $@
 
 $(VENV)/.test-installed: pyproject.toml | $(PY)
 	$(PIP) install -e ".[all]"
+	$(PY) -m compileall -q filvtk
 	touch $@ $(VENV)/.demo-installed
 
 deps-demo: $(VENV)/.demo-installed

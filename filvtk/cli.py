@@ -12,6 +12,7 @@ dask.distributed is missing.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import signal
 import sys
 from pathlib import Path
@@ -454,5 +455,26 @@ def main(argv: list[str] | None = None) -> int:
         return 130
 
 
+def entry() -> None:
+    """The ``filvtk`` command (and ``python -m filvtk``): :func:`main`, its exit handlers, then
+    the end of the process without the interpreter's teardown, which after a compiled run
+    only frees memory, for 0.15-0.2 s (every command has closed its files, and joined its
+    writer process, before it returns).  A process with other threads alive (a sweep's
+    cluster) ends the usual way, after them."""
+    code = main()
+    import threading
+
+    if threading.active_count() > 1:
+        sys.exit(code)
+    import atexit
+    import os
+
+    atexit._run_exitfuncs()               # what sys.exit would run: e.g. multiprocessing's
+    for stream in (sys.stdout, sys.stderr):
+        with contextlib.suppress(Exception):
+            stream.flush()
+    os._exit(code)
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    entry()

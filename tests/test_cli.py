@@ -115,6 +115,28 @@ def test_help_is_complete():
     assert "--resume" in filvtk("run", "--help").stdout
 
 
+ENTRY_PROBE = """
+import atexit, sys
+atexit.register(lambda: print("exit handler ran"))
+print("buffered", end="")                  # not flushed before the end of the process
+from filvtk.cli import entry
+sys.argv = ["filvtk", *sys.argv[1:]]
+entry()
+"""
+
+
+@pytest.mark.parametrize("args, code", [(["validate", EXAMPLES / "clover.toml"], 0),
+                                        (["validate", "no-such-scene.toml"], 2)])
+def test_the_command_ends_with_its_exit_code_after_its_handlers_and_output(args, code):
+    """The ``filvtk`` command ends the process without the interpreter's teardown: the exit
+    code is main's, atexit handlers ran and buffered output is written."""
+    res = subprocess.run([sys.executable, "-c", ENTRY_PROBE, *map(str, args)],
+                         capture_output=True, text=True, timeout=120, stdin=subprocess.DEVNULL)
+    assert res.returncode == code, res.stderr
+    assert res.stdout.startswith("buffered") and res.stdout.rstrip().endswith("exit handler ran")
+    assert ("error" in res.stderr) == (code != 0)
+
+
 # --- the output folder of interface section 3 ----------------------------------------------------
 @pytest.fixture(scope="module")
 def short_run(tmp_path_factory):
