@@ -155,6 +155,13 @@ def _stiff(ks, shift, a, c_wbar, eta1, nyq4, out):
         out[n // 2] = nyq4
 
 
+def _symbol(u, iw0, ps, ks, turn_twist, A, C, e1, nyq4, sigma):
+    """Rod.symbol: the psi block of sigma (from ps on) at the <omega> of u (:func:`_stiff`),
+    in place."""
+    wbar = u[iw0].real / ks.shape[0]
+    _stiff(ks, wbar - turn_twist, A, C * wbar, e1, nyq4, sigma[ps:ps + ks.shape[0]])
+
+
 #: rows of the evaluation's complex and real buffers (:class:`RodKernels`): the head's (dpsi
 #: three rows, d1 its first; psi_hat for the reconstruction), then the tail's
 _C_ROWS = ("omega_hat", "slaving", "psi_g", "cphase", "psi", "ik", "dpsi", "dpsi2", "dpsi3",
@@ -299,6 +306,7 @@ _SHAPE, _DERIVS, _MOMENTS = Kernel(_shape), Kernel(_derivatives), Kernel(_moment
 _COMPONENTS, _FILTERED, _FORCED = Kernel(_components), Kernel(_filtered), Kernel(_forced_rhs)
 _VELOCITIES, _SPINS, _RATE = Kernel(_velocities), Kernel(_spins), Kernel(_curvature_rate)
 _STIFF, _RATES = Kernel(_stiff), Kernel(_rates)
+_SYMBOL = Kernel(_symbol, calls={"_stiff": _STIFF})
 _HEAD = Kernel(_head, calls={"_shape": _SHAPE, "_derivatives": _DERIVS, "_moments": _MOMENTS})
 _FORCE_TERMS = Kernel(_force_terms, calls={"_components": _COMPONENTS, "_filtered": _FILTERED})
 _TAIL = Kernel(_tail, calls={"_velocities": _VELOCITIES, "_spins": _SPINS,
@@ -324,6 +332,7 @@ class RodKernels(PlanOwner):
         self.rod = rod
         self.head_k, self.force_k, self.tail_k = _HEAD.get(), _FORCE_TERMS.get(), _TAIL.get()
         self.rates_k, self.front_k, self.back_k = _RATES.get(), _FRONT.get(), _BACK.get()
+        self.symbol_k = _SYMBOL.get()
         self._factors = _one_frame_factors(rod.grid.n, 4)
         self._nyq4 = -(rod.A / rod.eta1) * rod._k_nyq**4       # the symbol's Nyquist entry
         self._none = (np.empty((0, 3)), np.empty((0, 3, 3)))      # the force and frames of none
@@ -374,6 +383,12 @@ class RodKernels(PlanOwner):
         wbar = omega_hat[0].real / self.rod.grid.n        # as the head computes it
         return (psi, omega, omega_hat, omega_s, wbar, self._after[4], q, w, c, lam, parts,
                 theta, omega_t_hat, psig_t_hat, slaving_t)
+
+    def symbol(self, u: np.ndarray, sigma: np.ndarray) -> None:
+        """Rod.symbol into ``sigma`` (the rod's layout; its psi block only), one compiled call."""
+        rod = self.rod
+        self.symbol_k(u, rod._iw0, rod._ps.start, rod._ks, rod._turn_twist, rod.A, rod.C,
+                      rod.eta1, self._nyq4, sigma)
 
     def sigma_psi(self, wbar: float) -> np.ndarray:
         """Rod._sigma_psi's symbol at <omega> = wbar (a new array)."""

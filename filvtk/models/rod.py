@@ -197,7 +197,10 @@ class Rod:
 
     def symbol(self, u: np.ndarray) -> np.ndarray:
         """The stiff symbol on this rod's slice (a cached array, updated in place)."""
-        self._sigma[self._ps] = self._sigma_psi(u[self._iw0].real / self.grid.n)
+        if self._fast is not None:
+            self._fast.symbol(u, self._sigma)
+        else:
+            self._sigma[self._ps] = self._sigma_psi(u[self._iw0].real / self.grid.n)
         return self._sigma
 
     def rates(self, u: np.ndarray, r: _Rates) -> np.ndarray:
