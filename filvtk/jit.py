@@ -23,8 +23,10 @@ from __future__ import annotations
 
 import importlib.util
 import os
+import sys
+from contextlib import contextmanager
 
-__all__ = ["enabled", "backend", "Kernel"]
+__all__ = ["enabled", "backend", "Kernel", "compile_notice", "COMPILE_NOTICE"]
 
 
 def _choose() -> bool:
@@ -104,6 +106,39 @@ class _hidden:
     def __exit__(self, *exc) -> None:
         if self.hide:
             del self.modules[self.name]
+
+
+#: the line shown when numba first compiles one of the kernels instead of loading it
+COMPILE_NOTICE = ("filvtk: numba is compiling the kernels for this machine, once (this can "
+                  "take a minute); later runs load them from its cache")
+
+_noticed = False                        # COMPILE_NOTICE was shown by this process
+
+
+@contextmanager
+def compile_notice(show: bool = True, stream=None):
+    """In the block, print :data:`COMPILE_NOTICE` (one line, to ``stream``, default stderr)
+    when numba starts compiling one of filvtk's kernels, rather than loading it from its
+    cache: once per process, and not at all without ``show`` or without numba."""
+    global _noticed
+    if not show or _noticed or not enabled():
+        yield
+        return
+    from numba.core import event
+
+    class Notice(event.Listener):
+        def on_start(self, ev) -> None:
+            global _noticed
+            fn = getattr(ev.data.get("dispatcher"), "py_func", None)
+            if not _noticed and getattr(fn, "__module__", "").startswith("filvtk."):
+                _noticed = True
+                print(COMPILE_NOTICE, file=stream or sys.stderr, flush=True)
+
+        def on_end(self, ev) -> None:
+            pass
+
+    with event.install_listener("numba:compile", Notice()):
+        yield
 
 
 class Kernel:

@@ -17,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
+from . import jit
 from .errors import RunEnded, SceneError, UnstableRun
 from .events import Dispatch, ProgressBar
 from .frame import Frame
@@ -159,8 +160,9 @@ class Simulation:
                 raise SceneError(f"time.end / time.dt = {scene.end / scene.dt:.3g} steps, "
                                  f"more than the {MAX_STEPS:.0e} a run may take; increase "
                                  "time.dt", scene.path, "time.dt", scene.dt)
+        self.progress = sys.stderr.isatty() if progress is None else progress
         try:
-            with np.errstate(all="ignore"):   # an overflow is reported below, not warned of
+            with np.errstate(all="ignore"), jit.compile_notice(self.progress):
                 self.model = build_model(scene)
                 u0 = self.model.initial_state()
                 if not np.all(np.isfinite(u0)):
@@ -174,7 +176,6 @@ class Simulation:
             raise self._start_error(err) from None
         #: the model's invariants, checked on every frame (:mod:`filvtk.guards`)
         self.guard = Guard.of(self.model)
-        self.progress = sys.stderr.isatty() if progress is None else progress
         self.callbacks = list(callbacks)
         self.stop = stop
         self.stopped = False         # the stop request ended the last frames()/advance()

@@ -210,3 +210,21 @@ def test_a_bad_filvtk_jit_is_one_line_and_exit_2(value, absent, says):
     assert proc.returncode == 2
     assert proc.stderr.strip().splitlines() == [
         f"filvtk: error: FILVTK_JIT (environment) = {value!r}: {says}"]
+
+
+@needs_numba
+def test_a_run_that_compiles_the_kernels_says_so_once(tmp_path):
+    """A run whose kernels numba compiles (an empty cache) says so in one line before its
+    progress bar; a run that loads them from the cache, or shows no progress, says nothing."""
+    def run(cache: str, *progress: str) -> list[str]:
+        out = tmp_path / f"out{len(list(tmp_path.iterdir()))}"
+        proc = subprocess.run(
+            [sys.executable, "-m", "filvtk", "run", ROOT / "examples" / "thesis_curve.toml",
+             "--out", out, "--set", "time.end=0.01", *progress], capture_output=True, text=True,
+            env=dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / cache)), timeout=600)
+        assert proc.returncode == 0, proc.stderr
+        return [line for line in proc.stderr.replace("\r", "\n").splitlines() if "numba" in line]
+
+    assert run("cold", "--progress") == [jit.COMPILE_NOTICE]      # compiles
+    assert run("cold", "--progress") == []                        # loads from the cache
+    assert run("quiet") == []                                     # compiles, no progress
