@@ -150,6 +150,25 @@ def test_a_sweep_on_a_two_worker_local_cluster_equals_serial_runs(tmp_path, seri
     assert (out / "phase.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
+def test_the_local_cluster_runs_without_dasks_profiler_and_work_stealing():
+    """filvtk's local cluster hands its configuration to the worker processes: no sampling
+    profiler, slow ticks; its scheduler queues the points (saturation 1) and does not steal."""
+    import dask
+
+    from filvtk.sweeps.engine import connect
+
+    def worker_config():
+        return (dask.config.get("distributed.worker.profile.enabled"),
+                dask.config.get("distributed.admin.tick.interval"))
+
+    def scheduler_state(dask_scheduler):
+        return "stealing" in dask_scheduler.extensions, dask_scheduler.WORKER_SATURATION
+
+    with connect(workers=1) as client:
+        assert list(client.run(worker_config).values()) == [(False, "1s")]
+        assert client.run_on_scheduler(scheduler_state) == (False, 1.0)
+
+
 def test_a_worker_writes_the_output_in_its_own_process(cluster, distributed):
     """A Dask worker has several threads, so the run's background writer (which forks only a
     single-threaded process) writes in the worker process instead."""

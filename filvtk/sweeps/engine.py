@@ -43,6 +43,21 @@ CONNECT_TIMEOUT, WORKERS_TIMEOUT = 20.0, 120.0
 #: seconds between two looks at the scheduler for the progress bar's running count
 POLL = 0.25
 
+#: the Dask configuration of a local cluster (its scheduler and, through the nannies, its
+#: workers).  One task per worker thread at a time: a queued point waits at the scheduler,
+#: where any worker that frees up takes it, not behind a running one (so no work stealing
+#: either).  Points are long and few, so the rest is Dask's own bookkeeping, which costs the
+#: points their CPU: the workers' sampling profiler (a stack walk of every thread each 10 ms),
+#: the event loops' 20 ms ticks and the 0.5 s resource reports.  Without them the 8 points
+#: of examples/sweeps/supercoil.toml take 4 % less CPU and wall time (docs/sweeps.md).
+LOCAL_CONFIG = {
+    "distributed.scheduler.worker-saturation": 1.0,
+    "distributed.scheduler.work-stealing": False,
+    "distributed.worker.profile.enabled": False,
+    "distributed.admin.tick.interval": "1s",
+    "distributed.admin.system-monitor.interval": "5s",
+}
+
 
 class MissingDask(ImportError):
     """dask.distributed is not installed (``str(err)`` says what to install)."""
@@ -124,10 +139,7 @@ def connect(scheduler: str | None = None, workers: int | None = None):
                              f"{WORKERS_TIMEOUT:g} s", key="--scheduler", value=scheduler) from None
     try:
         if client is None:
-            # one task per worker thread at a time: a queued point waits at the scheduler,
-            # where any worker that frees up takes it, not behind a running one
-            config = {"distributed.scheduler.worker-saturation": 1.0}
-            with _sigint_blocked(), dask.config.set(config):
+            with _sigint_blocked(), dask.config.set(LOCAL_CONFIG):
                 cluster = distributed.LocalCluster(
                     n_workers=workers or default_workers(), threads_per_worker=1,
                     processes=True, host="127.0.0.1", dashboard_address=None,
