@@ -26,7 +26,8 @@ import os
 import sys
 from contextlib import contextmanager
 
-__all__ = ["enabled", "backend", "Kernel", "compile_notice", "COMPILE_NOTICE"]
+__all__ = ["enabled", "backend", "Kernel", "Native", "C2C", "R2C", "C2R", "compile_notice",
+           "COMPILE_NOTICE"]
 
 
 def _choose() -> bool:
@@ -139,6 +140,28 @@ def compile_notice(show: bool = True, stream=None):
 
     with event.install_listener("numba:compile", Notice()):
         yield
+
+
+class Native:
+    """A transform of rocket-fft's low-level interface (:data:`C2C`, :data:`R2C`, :data:`C2R`)
+    as a compiled kernel's callee (``Kernel(fn, calls={"_c2c": C2C})``): numpy's FFT (the same
+    pocketfft, the same results bitwise) into an array the caller gives, with the caller's
+    factor (``c2c(a, out, axes, forward, factor, threads)``), instead of a new array per call.
+    pocketfft transforms four rows at once, in the lanes of one vector (AVX2): four rows of
+    256 points cost 2.8 us, three 3.7 us (one after the other), each the same bits."""
+
+    def __init__(self, name: str):
+        self.name = name
+
+    def get(self):
+        _import_rocket_fft()
+        import rocket_fft
+
+        return getattr(rocket_fft, self.name)
+
+
+#: complex-to-complex, real-to-complex (the halved last axis) and complex-to-real transforms
+C2C, R2C, C2R = Native("c2c"), Native("r2c"), Native("c2r")
 
 
 class Kernel:

@@ -2,13 +2,14 @@
 
 :class:`RodKernels` evaluates :meth:`filvtk.models.rod.Rod.head`, ``points``, ``force_terms``,
 ``tail`` and ``rates`` with the same formulas, each one compiled call: the pointwise work
-between the FFTs as a few fused loops and the FFTs themselves (numpy's, through rocket-fft)
-inside, instead of about a hundred numpy calls (the rod's step at N = 256 is per-call
-overhead); ``front`` and ``back`` chain them, the model's one rod evaluated in two calls
-around its effects.  The results agree with the numpy code to rounding (the loops associate some
-products differently, e.g. numpy's complex multiply uses fused multiply-adds); the rod keeps
-its numpy code, which runs without numba and which ``tests/test_jit_rod.py`` compares these
-with.
+between the FFTs as a few fused loops and the FFTs themselves inside (numpy's pocketfft,
+through rocket-fft's low-level interface into the kernels' arrays, batches of three rows
+padded to four: :class:`filvtk.jit.Native`), instead of about a hundred numpy calls (the
+rod's step at N = 256 is per-call overhead); ``front`` and ``back`` chain them, the model's
+one rod evaluated in two calls around its effects.  The results agree with the numpy code to
+rounding (the loops associate some products differently, e.g. numpy's complex multiply uses
+fused multiply-adds); the rod keeps its numpy code, which runs without numba and which
+``tests/test_jit_rod.py`` compares these with.
 """
 
 from __future__ import annotations
@@ -18,12 +19,18 @@ import numpy as np
 from .. import jit
 from .._many_frames import ONE_FRAME, _one_frame
 from ..curve import _one_frame_factors, frames_and_points
-from ..jit import Kernel
+from ..jit import C2C, Kernel
 from ..spectral import PlanOwner
 from .base import TWO_PI
 from .tension import SOLVE, _solve
 
 __all__ = ["RodKernels", "available"]
+
+
+#: the transforms' axes (rocket-fft's low-level interface: :class:`filvtk.jit.Native`); the
+#: name the kernels call it by, bound to rocket-fft's c2c when they are compiled
+_ROWS, _ONLY = np.array([1]), np.array([0])
+_c2c = None
 
 
 def available() -> bool:
@@ -178,22 +185,23 @@ def _head(u, ps, om, sl, m_omega, iks, inyq, turn_twist, A, C, cb, rb):
     omega_hat, slaving, psi_g, cphase, psi, ik = cb[0], cb[1], cb[2], cb[3], cb[4], cb[5]
     dpsi, cpsi, e, es = cb[6:9], cb[9], cb[10], cb[11]
     omega, omega_s, omega_ss, zeta = rb[0], rb[1], rb[2], rb[3]
-    b4 = np.empty((4, n), dtype=np.complex128)
+    b4, a = np.empty((4, n), dtype=np.complex128), np.empty((4, n), dtype=np.complex128)
     for k in range(n):
         omega_hat[k], slaving[k] = u[om + k], u[sl + k]
         b4[0, k] = u[ps + k]
         for r in range(3):
             b4[r + 1, k] = omega_hat[k] * m_omega[r, k]
-    a = np.fft.ifft(b4)
+    _c2c(b4, a, _ROWS, False, 1.0 / n, 1)
     for k in range(n):
         omega[k], omega_s[k] = a[1, k].real, a[1, k].imag
         omega_ss[k], zeta[k] = a[2, k].real, a[3, k].real
     _shape(a, slaving, psi_g, cphase, psi)
     wbar = omega_hat[0].real / n
-    d, psi_hat = np.empty((3, n), dtype=np.complex128), cb[12]
-    psi_hat[:] = np.fft.fft(psi)
+    d, psi_hat = np.empty((4, n), dtype=np.complex128), cb[12]
+    _c2c(psi, psi_hat, _ONLY, True, 1.0, 1)
     _derivatives(psi_hat, iks, inyq, wbar - turn_twist, ik, d)
-    dpsi[:] = np.fft.ifft(d)
+    d[3, :] = 0.0                       # four rows transform at once; row 9, cpsi, comes next
+    _c2c(d, cb[6:10], _ROWS, False, 1.0 / n, 1)
     _moments(psi, dpsi, omega, omega_s, A, C, cpsi, rb[4], e, es, rb[5], rb[6])
     return wbar
 
@@ -201,11 +209,13 @@ def _head(u, ps, om, sl, m_omega, iks, inyq, turn_twist, A, C, cb, rb):
 def _force_terms(frames, force, filt, ik, iks):
     """Rod.force_terms as one compiled call: the filtered g_perp, g_T, D g_perp, d_s g_T."""
     n = force.shape[0]
-    g = np.empty((2, n), dtype=np.complex128)
+    g, gh = np.empty((2, n), dtype=np.complex128), np.empty((2, n), dtype=np.complex128)
     _components(frames, force, g)
-    out = np.empty((4, n), dtype=np.complex128)
-    _filtered(np.fft.fft(g), filt, ik, iks, out)
-    return np.fft.ifft(out)
+    _c2c(g, gh, _ROWS, True, 1.0, 1)
+    out, terms = np.empty((4, n), dtype=np.complex128), np.empty((4, n), dtype=np.complex128)
+    _filtered(gh, filt, ik, iks, out)
+    _c2c(out, terms, _ROWS, False, 1.0 / n, 1)
+    return terms
 
 
 def _tail(dpsi, psi, cpsi, e, es, kappa2, rhs, b, omega_ss, gg, forced, A, C, e1, spin, ik,
@@ -223,17 +233,19 @@ def _tail(dpsi, psi, cpsi, e, es, kappa2, rhs, b, omega_ss, gg, forced, A, C, e1
     x, lam_s, iterations = _solve(kappa2, rhs, t, store, history, times, ks2, iks_r, weights,
                                   tol2, max_iter)
     lam[:] = x
-    src = np.empty((3, n), dtype=np.complex128)
+    src, hats = np.empty((4, n), dtype=np.complex128), np.empty((4, n), dtype=np.complex128)
+    src[3, :] = 0.0                     # four rows transform at once (three are used)
     _velocities(dpsi, psi, cpsi, e, es, lam, lam_s, b, omega_ss, gg, forced, A, C, e1, spin,
                 q, w, c, src)
-    hats = np.fft.fft(src)
+    _c2c(src, hats, _ROWS, True, 1.0, 1)
     omega_t_hat[:] = hats[1]
     _spins(hats, ik, m_wi, inv_ks, m_zeta, src)
-    z = np.fft.ifft(src)
+    z = np.empty((4, n), dtype=np.complex128)
+    _c2c(src, z, _ROWS, False, 1.0 / n, 1)
     rate = np.empty(n, dtype=np.complex128)
     _curvature_rate(z, cphase, psi_g, psi, e, dpsi[0], slaving, zeta, A, coef, tau, theta,
                     slaving_t, rate)
-    psig_t_hat[:] = np.fft.fft(rate)
+    _c2c(rate, psig_t_hat, _ONLY, True, 1.0, 1)
     return iterations
 
 
@@ -307,10 +319,13 @@ _COMPONENTS, _FILTERED, _FORCED = Kernel(_components), Kernel(_filtered), Kernel
 _VELOCITIES, _SPINS, _RATE = Kernel(_velocities), Kernel(_spins), Kernel(_curvature_rate)
 _STIFF, _RATES = Kernel(_stiff), Kernel(_rates)
 _SYMBOL = Kernel(_symbol, calls={"_stiff": _STIFF})
-_HEAD = Kernel(_head, calls={"_shape": _SHAPE, "_derivatives": _DERIVS, "_moments": _MOMENTS})
-_FORCE_TERMS = Kernel(_force_terms, calls={"_components": _COMPONENTS, "_filtered": _FILTERED})
+_HEAD = Kernel(_head, calls={"_shape": _SHAPE, "_derivatives": _DERIVS, "_moments": _MOMENTS,
+                             "_c2c": C2C})
+_FORCE_TERMS = Kernel(_force_terms, calls={"_components": _COMPONENTS, "_filtered": _FILTERED,
+                                           "_c2c": C2C})
 _TAIL = Kernel(_tail, calls={"_velocities": _VELOCITIES, "_spins": _SPINS,
-                             "_curvature_rate": _RATE, "_forced_rhs": _FORCED, "_solve": SOLVE})
+                             "_curvature_rate": _RATE, "_forced_rhs": _FORCED, "_solve": SOLVE,
+                             "_c2c": C2C})
 _FRONT = Kernel(_front, calls={"_head": _HEAD, "_one_frame": ONE_FRAME})
 _BACK = Kernel(_back, calls={"_force_terms": _FORCE_TERMS, "_tail": _TAIL, "_stiff": _STIFF,
                              "_rates": _RATES})

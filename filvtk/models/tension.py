@@ -7,7 +7,7 @@ import math
 
 import numpy as np
 
-from ..jit import Kernel
+from ..jit import C2R, R2C, Kernel
 from ..spectral import Grid, PlanOwner, irfft, rfft
 from .base import TWO_PI
 
@@ -189,8 +189,10 @@ def _solve(v, rhs, t, store, history, times, ks2, iks, weights, tol2, max_iter):
         x = w0 * history[0] + w1 * history[1] + w2 * history[2]
     else:
         x = history[0].copy()
-    xh = np.fft.rfft(x)
-    r = b - np.fft.irfft(ks2 * xh, n) - v * x
+    xh, back = np.empty(m, dtype=np.complex128), np.empty(n)
+    _r2c(x, xh, _ONLY, True, 1.0, 1)
+    _c2r(ks2 * xh, back, _ONLY, False, 1.0 / n, 1)
+    r = b - back - v * x
     bb = 0.0
     for k in range(n):
         bb += b[k] * b[k]
@@ -201,19 +203,24 @@ def _solve(v, rhs, t, store, history, times, ks2, iks, weights, tol2, max_iter):
         rr += r[k] * r[k]
     if rr > tol2:
         wm = weights * minv
-        pair = np.empty((2, m), dtype=np.complex128)
-        rz = _direction(np.fft.rfft(r), wm, minv, ks2, pair, 0.0, 0.0)      # p = M r
+        pair, rh = np.empty((2, m), dtype=np.complex128), np.empty(m, dtype=np.complex128)
+        pp = np.empty((2, n))
+        _r2c(r, rh, _ONLY, True, 1.0, 1)
+        rz = _direction(rh, wm, minv, ks2, pair, 0.0, 0.0)      # p = M r
         while True:
             it += 1
-            rr = _update(np.fft.irfft(pair, n), v, r, pair[0], xh, rz)
+            _c2r(pair, pp, _ROWS, False, 1.0 / n, 1)
+            rr = _update(pp, v, r, pair[0], xh, rz)
             if rr <= tol2 or it >= max_iter:
                 break
-            rz = _direction(np.fft.rfft(r), wm, minv, ks2, pair, rz, 1.0)
+            _r2c(r, rh, _ONLY, True, 1.0, 1)
+            rz = _direction(rh, wm, minv, ks2, pair, rz, 1.0)
     out = np.empty((2, m), dtype=np.complex128)
     out[0] = xh
     out[1] = iks * xh
-    both = np.fft.irfft(out, n)
-    x, x_s = both[0].copy(), both[1].copy()
+    both = np.empty((2, n))
+    _c2r(out, both, _ROWS, False, 1.0 / n, 1)
+    x, x_s = both[0], both[1]
     if store:
         if t == t0:
             history[0] = x
@@ -229,4 +236,9 @@ def _solve(v, rhs, t, store, history, times, ks2, iks, weights, tol2, max_iter):
 
 _UPDATE, _DIRECTION = Kernel(_update), Kernel(_direction)
 #: the compiled :func:`_solve` (the rod's compiled tail calls it too)
-SOLVE = Kernel(_solve, calls={"_update": _UPDATE, "_direction": _DIRECTION})
+SOLVE = Kernel(_solve, calls={"_update": _UPDATE, "_direction": _DIRECTION, "_r2c": R2C,
+                              "_c2r": C2R})
+#: the transforms' axes (rocket-fft's low-level interface: :class:`filvtk.jit.Native`) and
+#: the names _solve calls its transforms by, bound to rocket-fft's when it is compiled
+_ROWS, _ONLY = np.array([1]), np.array([0])
+_r2c = _c2r = None
