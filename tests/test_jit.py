@@ -228,3 +228,36 @@ def test_a_run_that_compiles_the_kernels_says_so_once(tmp_path):
     assert run("cold", "--progress") == [jit.COMPILE_NOTICE]      # compiles
     assert run("cold", "--progress") == []                        # loads from the cache
     assert run("quiet") == []                                     # compiles, no progress
+
+
+@needs_numba
+def test_the_low_level_transforms_are_numpys_bitwise_in_batches_of_any_rows():
+    """jit.C2C, R2C and C2R (rocket-fft's low-level interface, which the rod's kernels call)
+    give numpy's np.fft results bitwise, a row the same bits in a batch of 1, 3 or 4 rows (the
+    kernels pad three rows to four, which pocketfft transforms at once)."""
+    import numba
+
+    c2c, r2c, c2r = jit.C2C.get(), jit.R2C.get(), jit.C2R.get()
+    rows = np.array([1])
+
+    @numba.njit
+    def transforms(a, x):
+        n = a.shape[1]
+        inv, fwd = np.empty_like(a), np.empty_like(a)
+        c2c(a, inv, rows, False, 1.0 / n, 1)
+        c2c(a, fwd, rows, True, 1.0, 1)
+        half = np.empty((x.shape[0], n // 2 + 1), dtype=np.complex128)
+        r2c(x, half, rows, True, 1.0, 1)
+        back = np.empty_like(x)
+        c2r(half, back, rows, False, 1.0 / n, 1)
+        return inv, fwd, half, back
+
+    rng = np.random.default_rng(7)
+    a4, x4 = rng.normal(size=(4, 256)) + 1j * rng.normal(size=(4, 256)), rng.normal(size=(4, 256))
+    inv, fwd, half, back = transforms(a4, x4)
+    assert np.array_equal(inv, np.fft.ifft(a4)) and np.array_equal(fwd, np.fft.fft(a4))
+    assert np.array_equal(half, np.fft.rfft(x4)) and np.array_equal(back, np.fft.irfft(half, 256))
+    for k in (1, 3):
+        for whole, part in zip((inv, fwd, half, back), transforms(a4[:k].copy(), x4[:k].copy()),
+                               strict=True):
+            assert np.array_equal(whole[:k], part)
