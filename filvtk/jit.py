@@ -7,9 +7,11 @@ code, which is what runs without numba (ParaView's Python, a platform without a 
 and what the tests compare the compiled kernels with.  The two agree to rounding (the compiled
 loops sum in another order), not bitwise.
 
-The compiled loops may call ``numpy.fft`` (the rod's do): rocket-fft, part of
-the same extra, makes numpy's own FFT (pocketfft, bitwise numpy's) callable in numba, so a
-whole solve with its transforms is one compiled call.  ``FILVTK_JIT=numpy`` forces the numpy
+The compiled loops may call numpy's FFT (the rod's do): rocket-fft, part of the same extra,
+makes numpy's own FFT (pocketfft, bitwise numpy's) callable in numba, so a whole solve with
+its transforms is one compiled call; the rod's call its low-level transforms into arrays they
+give (:class:`Native`).  While a run's model is built, :func:`compile_notice` says when numba
+compiles a kernel rather than loading it (once per machine).  ``FILVTK_JIT=numpy`` forces the numpy
 code, ``FILVTK_JIT=numba`` requires numba and rocket-fft (a SceneError naming the one that is
 missing); unset, the kernels are compiled when both can be imported.  numba itself is
 imported only when a kernel is first used, and every kernel is compiled once per machine and
@@ -69,9 +71,9 @@ def backend() -> str:
 
 
 def _import_rocket_fft() -> None:
-    """Import rocket-fft without its ``scipy.fft`` overloads (the kernels call ``numpy.fft``
-    only; rocket-fft imports scipy.fft when it can, 0.25 s of every run's start), unless
-    scipy.fft is imported already: then rocket-fft registers both as usual."""
+    """Import rocket-fft without its ``scipy.fft`` overloads (the kernels call numpy's
+    transforms only; rocket-fft imports scipy.fft when it can, 0.25 s of every run's start),
+    unless scipy.fft is imported already: then rocket-fft registers both as usual."""
     with _hidden("scipy.fft"):
         try:
             import rocket_fft  # noqa: F401
@@ -94,8 +96,6 @@ class _hidden:
     unless it is imported already (then nothing changes)."""
 
     def __init__(self, name: str):
-        import sys
-
         self.name, self.modules = name, sys.modules
         self.hide = name not in sys.modules
 
