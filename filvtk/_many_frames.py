@@ -18,7 +18,7 @@ from __future__ import annotations
 import numpy as np
 
 from .jit import C2C, C2R, R2C, Kernel
-from .spectral import PlanOwner, planned
+from .spectral import AXIS_2, PlanOwner, planned
 
 __all__ = ["ManyFrames", "ONE_FRAME", "full_phases"]
 
@@ -164,18 +164,18 @@ def _one_frame(scale, spectrum, omega, frame0, x0, phases, constant, inv_k):
     for r in range(p):
         for j in range(n):
             spectra[r, 0, j] = spectrum[j] * phases[r, j]
-    _c2c(spectra, moments, _LAST, False, 1.0 / n, 1)
+    _c2c(spectra, moments, AXIS_2, False, 1.0 / n, 1)
     q = np.empty((8, 1, n))
     _cell_rotations(moments, constant, np.full(1, scale), np.full(1, omega), q)
     frames, tangents = np.empty((1, n, 3, 3)), np.empty((1, 4, n))
     _frame_products(q, frame0.reshape((1, 3, 3)), frames, tangents)
     tangents[0, 3, :] = 0.0             # four rows transform at once (three are used)
     hat = np.empty((1, 4, n // 2 + 1), dtype=np.complex128)
-    _r2c(tangents, hat, _LAST, True, 1.0, 1)
+    _r2c(tangents, hat, AXIS_2, True, 1.0, 1)
     anti = np.empty_like(hat)
     _antiderivative(hat, inv_k, np.full(1, scale), anti)
     F = np.empty((1, 4, n))
-    _c2r(anti, F, _LAST, False, 1.0 / n, 1)
+    _c2r(anti, F, AXIS_2, False, 1.0 / n, 1)
     X = np.empty((1, n, 3))
     _points(F, x0.reshape((1, 3)), np.zeros((1, 3)), X)
     return X[0], frames[0]
@@ -190,9 +190,8 @@ ONE_FRAME = Kernel(_one_frame, calls={
     "_cell_rotations": _KERNELS["rotations"], "_frame_products": _KERNELS["products"],
     "_antiderivative": _KERNELS["antiderivative"], "_points": _KERNELS["points"],
     "_c2c": C2C, "_r2c": R2C, "_c2r": C2R})
-#: the transforms' axis (rocket-fft's low-level interface: :class:`filvtk.jit.Native`) and the
-#: names _one_frame calls its transforms by, bound to rocket-fft's when it is compiled
-_LAST = np.array([2])
+#: the names _one_frame calls rocket-fft's transforms by (:class:`filvtk.jit.Native`), bound
+#: when it is compiled
 _c2c = _r2c = _c2r = None
 
 

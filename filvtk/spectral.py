@@ -17,7 +17,12 @@ import sys
 
 import numpy as np
 
-__all__ = ["Grid", "fft", "ifft", "rfft", "irfft", "backend", "planned", "PlanOwner"]
+__all__ = ["Grid", "fft", "ifft", "rfft", "irfft", "backend", "planned", "PlanOwner", "AXIS_0",
+           "AXIS_1", "AXIS_2"]
+
+#: the ``axes`` argument of rocket-fft's low-level transforms in the compiled kernels
+#: (:class:`filvtk.jit.Native`): along a 1-D array, or the last axis of a 2-D or 3-D one
+AXIS_0, AXIS_1, AXIS_2 = np.array([0]), np.array([1]), np.array([2])
 
 
 def _choose_backend() -> str:

@@ -20,16 +20,15 @@ from .. import jit
 from .._many_frames import ONE_FRAME, _one_frame
 from ..curve import _one_frame_factors, frames_and_points
 from ..jit import C2C, Kernel
-from ..spectral import PlanOwner
+from ..spectral import AXIS_0, AXIS_1, PlanOwner
 from .base import TWO_PI
 from .tension import SOLVE, _solve
 
 __all__ = ["RodKernels", "available"]
 
 
-#: the transforms' axes (rocket-fft's low-level interface: :class:`filvtk.jit.Native`); the
-#: name the kernels call it by, bound to rocket-fft's c2c when they are compiled
-_ROWS, _ONLY = np.array([1]), np.array([0])
+#: the name the kernels call rocket-fft's c2c by (:class:`filvtk.jit.Native`), bound when
+#: they are compiled
 _c2c = None
 
 
@@ -191,17 +190,17 @@ def _head(u, ps, om, sl, m_omega, iks, inyq, turn_twist, A, C, cb, rb):
         b4[0, k] = u[ps + k]
         for r in range(3):
             b4[r + 1, k] = omega_hat[k] * m_omega[r, k]
-    _c2c(b4, a, _ROWS, False, 1.0 / n, 1)
+    _c2c(b4, a, AXIS_1, False, 1.0 / n, 1)
     for k in range(n):
         omega[k], omega_s[k] = a[1, k].real, a[1, k].imag
         omega_ss[k], zeta[k] = a[2, k].real, a[3, k].real
     _shape(a, slaving, psi_g, cphase, psi)
     wbar = omega_hat[0].real / n
     d, psi_hat = np.empty((4, n), dtype=np.complex128), cb[12]
-    _c2c(psi, psi_hat, _ONLY, True, 1.0, 1)
+    _c2c(psi, psi_hat, AXIS_0, True, 1.0, 1)
     _derivatives(psi_hat, iks, inyq, wbar - turn_twist, ik, d)
     d[3, :] = 0.0                       # four rows transform at once; row 9, cpsi, comes next
-    _c2c(d, cb[6:10], _ROWS, False, 1.0 / n, 1)
+    _c2c(d, cb[6:10], AXIS_1, False, 1.0 / n, 1)
     _moments(psi, dpsi, omega, omega_s, A, C, cpsi, rb[4], e, es, rb[5], rb[6])
     return wbar
 
@@ -211,10 +210,10 @@ def _force_terms(frames, force, filt, ik, iks):
     n = force.shape[0]
     g, gh = np.empty((2, n), dtype=np.complex128), np.empty((2, n), dtype=np.complex128)
     _components(frames, force, g)
-    _c2c(g, gh, _ROWS, True, 1.0, 1)
+    _c2c(g, gh, AXIS_1, True, 1.0, 1)
     out, terms = np.empty((4, n), dtype=np.complex128), np.empty((4, n), dtype=np.complex128)
     _filtered(gh, filt, ik, iks, out)
-    _c2c(out, terms, _ROWS, False, 1.0 / n, 1)
+    _c2c(out, terms, AXIS_1, False, 1.0 / n, 1)
     return terms
 
 
@@ -237,15 +236,15 @@ def _tail(dpsi, psi, cpsi, e, es, kappa2, rhs, b, omega_ss, gg, forced, A, C, e1
     src[3, :] = 0.0                     # four rows transform at once (three are used)
     _velocities(dpsi, psi, cpsi, e, es, lam, lam_s, b, omega_ss, gg, forced, A, C, e1, spin,
                 q, w, c, src)
-    _c2c(src, hats, _ROWS, True, 1.0, 1)
+    _c2c(src, hats, AXIS_1, True, 1.0, 1)
     omega_t_hat[:] = hats[1]
     _spins(hats, ik, m_wi, inv_ks, m_zeta, src)
     z = np.empty((4, n), dtype=np.complex128)
-    _c2c(src, z, _ROWS, False, 1.0 / n, 1)
+    _c2c(src, z, AXIS_1, False, 1.0 / n, 1)
     rate = np.empty(n, dtype=np.complex128)
     _curvature_rate(z, cphase, psi_g, psi, e, dpsi[0], slaving, zeta, A, coef, tau, theta,
                     slaving_t, rate)
-    _c2c(rate, psig_t_hat, _ONLY, True, 1.0, 1)
+    _c2c(rate, psig_t_hat, AXIS_0, True, 1.0, 1)
     return iterations
 
 

@@ -8,7 +8,7 @@ import math
 import numpy as np
 
 from ..jit import C2R, R2C, Kernel
-from ..spectral import Grid, PlanOwner, irfft, rfft
+from ..spectral import AXIS_0, AXIS_1, Grid, PlanOwner, irfft, rfft
 from .base import TWO_PI
 
 __all__ = ["TensionSolver", "SOLVE"]
@@ -190,8 +190,8 @@ def _solve(v, rhs, t, store, history, times, ks2, iks, weights, tol2, max_iter):
     else:
         x = history[0].copy()
     xh, back = np.empty(m, dtype=np.complex128), np.empty(n)
-    _r2c(x, xh, _ONLY, True, 1.0, 1)
-    _c2r(ks2 * xh, back, _ONLY, False, 1.0 / n, 1)
+    _r2c(x, xh, AXIS_0, True, 1.0, 1)
+    _c2r(ks2 * xh, back, AXIS_0, False, 1.0 / n, 1)
     r = b - back - v * x
     bb = 0.0
     for k in range(n):
@@ -205,21 +205,21 @@ def _solve(v, rhs, t, store, history, times, ks2, iks, weights, tol2, max_iter):
         wm = weights * minv
         pair, rh = np.empty((2, m), dtype=np.complex128), np.empty(m, dtype=np.complex128)
         pp = np.empty((2, n))
-        _r2c(r, rh, _ONLY, True, 1.0, 1)
+        _r2c(r, rh, AXIS_0, True, 1.0, 1)
         rz = _direction(rh, wm, minv, ks2, pair, 0.0, 0.0)      # p = M r
         while True:
             it += 1
-            _c2r(pair, pp, _ROWS, False, 1.0 / n, 1)
+            _c2r(pair, pp, AXIS_1, False, 1.0 / n, 1)
             rr = _update(pp, v, r, pair[0], xh, rz)
             if rr <= tol2 or it >= max_iter:
                 break
-            _r2c(r, rh, _ONLY, True, 1.0, 1)
+            _r2c(r, rh, AXIS_0, True, 1.0, 1)
             rz = _direction(rh, wm, minv, ks2, pair, rz, 1.0)
     out = np.empty((2, m), dtype=np.complex128)
     out[0] = xh
     out[1] = iks * xh
     both = np.empty((2, n))
-    _c2r(out, both, _ROWS, False, 1.0 / n, 1)
+    _c2r(out, both, AXIS_1, False, 1.0 / n, 1)
     x, x_s = both[0], both[1]
     if store:
         if t == t0:
@@ -238,7 +238,6 @@ _UPDATE, _DIRECTION = Kernel(_update), Kernel(_direction)
 #: the compiled :func:`_solve` (the rod's compiled tail calls it too)
 SOLVE = Kernel(_solve, calls={"_update": _UPDATE, "_direction": _DIRECTION, "_r2c": R2C,
                               "_c2r": C2R})
-#: the transforms' axes (rocket-fft's low-level interface: :class:`filvtk.jit.Native`) and
-#: the names _solve calls its transforms by, bound to rocket-fft's when it is compiled
-_ROWS, _ONLY = np.array([1]), np.array([0])
+#: the names _solve calls rocket-fft's transforms by (:class:`filvtk.jit.Native`), bound
+#: when it is compiled
 _r2c = _c2r = None
