@@ -20,7 +20,7 @@ import numpy as np
 from .jit import C2C, C2R, R2C, Kernel
 from .spectral import AXIS_2, PlanOwner, planned
 
-__all__ = ["ManyFrames", "ONE_FRAME", "full_phases"]
+__all__ = ["ManyFrames", "ONE_FRAME", "ONE_FRAME_INTO", "full_phases"]
 
 TWO_PI = 2.0 * np.pi
 
@@ -158,6 +158,16 @@ def _one_frame(scale, spectrum, omega, frame0, x0, phases, constant, inv_k):
     :class:`ManyFrames` with numpy's transforms inside (rocket-fft): ``spectrum`` the FFT of
     psi, ``phases`` the complex FFT's phase factors (p, N) (not divided by N), ``inv_k`` Im
     1/(ik) of the real FFT; scale = L / 2 pi, omega the uniform twist."""
+    n = phases.shape[1]
+    X, frames = np.empty((n, 3)), np.empty((n, 3, 3))
+    _one_frame_into(scale, spectrum, omega, frame0, x0, phases, constant, inv_k, X, frames)
+    return X, frames
+
+
+def _one_frame_into(scale, spectrum, omega, frame0, x0, phases, constant, inv_k, X, frames):
+    """:func:`_one_frame` into the given X (N, 3) and frames (N, 3, 3) (C-contiguous): a
+    compiled caller that returns them to Python makes them there (numba's boxing of a
+    returned array costs about 0.5 us)."""
     p, n = phases.shape
     spectra = np.empty((p, 1, n), dtype=np.complex128)
     moments = np.empty((p, 1, n), dtype=np.complex128)
@@ -167,8 +177,8 @@ def _one_frame(scale, spectrum, omega, frame0, x0, phases, constant, inv_k):
     _c2c(spectra, moments, AXIS_2, False, 1.0 / n, 1)
     q = np.empty((8, 1, n))
     _cell_rotations(moments, constant, np.full(1, scale), np.full(1, omega), q)
-    frames, tangents = np.empty((1, n, 3, 3)), np.empty((1, 4, n))
-    _frame_products(q, frame0.reshape((1, 3, 3)), frames, tangents)
+    tangents = np.empty((1, 4, n))
+    _frame_products(q, frame0.reshape((1, 3, 3)), frames.reshape((1, n, 3, 3)), tangents)
     tangents[0, 3, :] = 0.0             # four rows transform at once (three are used)
     hat = np.empty((1, 4, n // 2 + 1), dtype=np.complex128)
     _r2c(tangents, hat, AXIS_2, True, 1.0, 1)
@@ -176,22 +186,22 @@ def _one_frame(scale, spectrum, omega, frame0, x0, phases, constant, inv_k):
     _antiderivative(hat, inv_k, np.full(1, scale), anti)
     F = np.empty((1, 4, n))
     _c2r(anti, F, AXIS_2, False, 1.0 / n, 1)
-    X = np.empty((1, n, 3))
-    _points(F, x0.reshape((1, 3)), np.zeros((1, 3)), X)
-    return X[0], frames[0]
+    _points(F, x0.reshape((1, 3)), np.zeros((1, 3)), X.reshape((1, n, 3)))
 
 
 _KERNELS = {name: Kernel(fn) for name, fn in (
     ("moment_spectra", _moment_spectra), ("antiderivative", _antiderivative), ("points", _points),
     ("rotations", _cell_rotations))}
 _KERNELS["products"] = Kernel(_frame_products, calls={"_rotation": ROTATION})
-#: the compiled :func:`_one_frame` (the rod's reconstruction: ``frames_and_points``)
-ONE_FRAME = Kernel(_one_frame, calls={
+#: the compiled :func:`_one_frame_into` and :func:`_one_frame` (the rod's reconstruction:
+#: ``frames_and_points``)
+ONE_FRAME_INTO = Kernel(_one_frame_into, calls={
     "_cell_rotations": _KERNELS["rotations"], "_frame_products": _KERNELS["products"],
     "_antiderivative": _KERNELS["antiderivative"], "_points": _KERNELS["points"],
     "_c2c": C2C, "_r2c": R2C, "_c2r": C2R})
-#: the names _one_frame calls rocket-fft's transforms by (:class:`filvtk.jit.Native`), bound
-#: when it is compiled
+ONE_FRAME = Kernel(_one_frame, calls={"_one_frame_into": ONE_FRAME_INTO})
+#: the names _one_frame_into calls rocket-fft's transforms by (:class:`filvtk.jit.Native`),
+#: bound when it is compiled
 _c2c = _r2c = _c2r = None
 
 

@@ -83,11 +83,41 @@ def test_a_general_compiled_step_is_the_numpy_step(example, overrides):
     s, q = stepper.scheme.steps, stepper.nsteps % stepper.scheme.steps
     new = stepper._hist[[q, 2 * s + q]].copy()
     stepper.load_state(state)
-    stepper._general = None
+    stepper._general = stepper._solving = None
     stepper.step()
     ref = stepper._hist[[q, 2 * s + q]]
     assert np.abs(ref[1]).max() > 1.0                    # the stiff part is there
     assert np.abs(new - ref).max() <= 1e-13 * np.abs(ref).max()
+
+
+@needs_numba
+def test_the_rods_own_solve_is_the_general_compiled_step_bitwise():
+    """One compiled rod takes the step's solve itself (``KirchhoffRod.solve_step``: symbol,
+    division and the front of its evaluation in one compiled call, its rate written into the
+    stepper's history): through 2400 steps, into self-contact, the state, the whole (u, f, g)
+    history and the tension's warm start are bitwise those of the general compiled step
+    (imex_rhs, symbol, imex_divide, explicit)."""
+    own = _simulation("clover", 0, **{"time.end": 3.0})
+    general = _simulation("clover", 0, **{"time.end": 3.0})
+    assert own.stepper._solving is not None
+    general.stepper._solving = None
+    own.advance(2400)
+    general.advance(2400)
+    assert own.model.last_contributions[0].pairs > 0          # in contact
+    assert np.array_equal(own.stepper._hist, general.stepper._hist)
+    assert np.array_equal(own.stepper.u, general.stepper.u)
+    for key, value in own.model.state_dict().items():
+        assert np.array_equal(value, general.model.state_dict()[key], equal_nan=True), key
+
+
+def test_several_rods_and_numpy_rods_take_the_general_step(monkeypatch):
+    """Only one compiled rod solves the step itself: two rods, or the numpy code, leave it
+    to the stepper."""
+    two = _simulation("linked_rings", 2)
+    assert two.model.nf == 2 and not two.model.solves_steps and two.stepper._solving is None
+    monkeypatch.setattr(jit, "_ENABLED", False)
+    sim = _simulation("clover", 2)
+    assert sim.stepper._solving is None and not sim.model.solves_steps
 
 
 def test_without_numba_the_step_and_the_vortex_geometry_are_numpy(monkeypatch):

@@ -28,6 +28,8 @@ inactive pair adds an exact zero, so the result does not depend on when the list
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from .._pair_search import CELL_PAIRS
@@ -318,8 +320,8 @@ class ContactForce(Effect):
             force, d2 = np.empty((m, 3)), np.empty(len(i))
             pairs, d2min = kernel(X, i, j, self.law.dc, self.law.k * self._weight,
                                   self.cutoff * self.cutoff, force, d2)
-            return ContactResult(force, pairs, float(np.sqrt(d2min)), self.law, d2,
-                                 self._weight, self.rods)
+            return ContactResult(force, pairs, math.sqrt(d2min), self.law, d2, self._weight,
+                                 self.rods)
         diff = X.take(i, axis=0)
         diff -= X.take(j, axis=0)
         d2 = np.einsum("ij,ij->i", diff, diff)

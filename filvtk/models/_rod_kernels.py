@@ -6,10 +6,14 @@ between the FFTs as a few fused loops and the FFTs themselves inside (numpy's po
 through rocket-fft's low-level interface into the kernels' arrays, batches of three rows
 padded to four: :class:`filvtk.jit.Native`), instead of about a hundred numpy calls (the
 rod's step at N = 256 is per-call overhead); ``front`` and ``back`` chain them, the model's
-one rod evaluated in two calls around its effects.  The results agree with the numpy code to
-rounding (the loops associate some products differently, e.g. numpy's complex multiply uses
-fused multiply-adds); the rod keeps its numpy code, which runs without numba and which
-``tests/test_jit_rod.py`` compares these with.
+one rod evaluated in two calls around its effects, and ``step_front`` begins with the
+multistep step's implicit solve (the model's ``solve_step``: a step is then two compiled
+calls and the history's combination).  Their constant arguments are bound once
+(:meth:`RodKernels._bind`), and those three calls return no array (numba boxes each array a
+call returns, about 0.5 us): they write into arrays they are given.  The results agree with
+the numpy code to rounding (the loops associate some products differently, e.g. numpy's
+complex multiply uses fused multiply-adds); the rod keeps its numpy code, which runs
+without numba and which ``tests/test_jit_rod.py`` compares these with.
 """
 
 from __future__ import annotations
@@ -17,10 +21,11 @@ from __future__ import annotations
 import numpy as np
 
 from .. import jit
-from .._many_frames import ONE_FRAME, _one_frame
+from .._many_frames import ONE_FRAME_INTO, _one_frame_into
 from ..curve import _one_frame_factors, frames_and_points
 from ..jit import C2C, Kernel
 from ..spectral import AXIS_0, AXIS_1, PlanOwner
+from ..timesteppers.fused import IMEX_DIVIDE
 from .base import TWO_PI
 from .tension import SOLVE, _solve
 
@@ -28,8 +33,8 @@ __all__ = ["RodKernels", "available"]
 
 
 #: the name the kernels call rocket-fft's c2c by (:class:`filvtk.jit.Native`), bound when
-#: they are compiled
-_c2c = None
+#: they are compiled; _divide, the stepper's division (``fused.imex_divide``), likewise
+_c2c = _divide = None
 
 
 def available() -> bool:
@@ -269,21 +274,36 @@ def _rates(u, ps, om, sl, ichi, fr, sigma, psig_t_hat, filt, omega_hat, half_sig
 
 
 def _front(u, ps, om, sl, m_omega, iks, inyq, turn_twist, A, C, cb, rb, points, scale, fr, x0,
-           phases, constant, inv_k):
+           phases, constant, inv_k, X, frames):
     """:func:`_head` and, when ``points``, the reconstruction from the spectrum of psi it
-    leaves in cb (:data:`filvtk._many_frames.ONE_FRAME`, base frame and point from u) in one
-    compiled call; returns (wbar, X (N, 3), frames (N, 3, 3)), empty arrays without points."""
+    leaves in cb (:data:`filvtk._many_frames.ONE_FRAME_INTO`, base frame and point from u)
+    into X (N, 3) and frames (N, 3, 3) in one compiled call; returns wbar."""
     wbar = _head(u, ps, om, sl, m_omega, iks, inyq, turn_twist, A, C, cb, rb)
     if not points:
-        return wbar, np.empty((0, 3)), np.empty((0, 3, 3))
+        return wbar
     frame0, x0r = np.empty((3, 3)), np.empty(3)
     for a in range(3):
         x0r[a] = u[x0 + a].real
         for b in range(3):
             frame0[a, b] = u[fr + 3 * a + b].real
-    X, frames = _one_frame(scale, cb[12], wbar - turn_twist, frame0, x0r, phases, constant,
-                           inv_k)
-    return wbar, X, frames
+    _one_frame_into(scale, cb[12], wbar - turn_twist, frame0, x0r, phases, constant, inv_k, X,
+                    frames)
+    return wbar
+
+
+def _step_front(rhs, a0, m_dtc0, uq, gq, sigma, iw0, ks, e1, nyq4, ps, om, sl, m_omega, iks,
+                inyq, turn_twist, A, C, cb, rb, points, scale, fr, x0, phases, constant, inv_k,
+                X, frames):
+    """The implicit solve of a multistep step and :func:`_front` at the new level in one
+    compiled call: sigma at rhs / a0 (:func:`_symbol`: its psi block into sigma), then u = rhs
+    / (a0 - dt c0 sigma) and g = sigma u into uq, gq (the stepper's division, :func:`_divide`);
+    then :func:`_front` at uq (into X and frames); returns wbar."""
+    n = ks.shape[0]
+    wbar = (rhs[iw0] / a0).real / n        # <omega> of the probe rhs / a0, as _symbol reads it
+    _stiff(ks, wbar - turn_twist, A, C * wbar, e1, nyq4, sigma[ps:ps + n])
+    _divide(rhs, sigma, a0, m_dtc0, uq, gq)
+    return _front(uq, ps, om, sl, m_omega, iks, inyq, turn_twist, A, C, cb, rb, points, scale,
+                  fr, x0, phases, constant, inv_k, X, frames)
 
 
 def _back(u, ps, om, sl, ichi, fr, force, frames, forced, cconst, rconst, A, C, e1, spin,
@@ -325,9 +345,11 @@ _FORCE_TERMS = Kernel(_force_terms, calls={"_components": _COMPONENTS, "_filtere
 _TAIL = Kernel(_tail, calls={"_velocities": _VELOCITIES, "_spins": _SPINS,
                              "_curvature_rate": _RATE, "_forced_rhs": _FORCED, "_solve": SOLVE,
                              "_c2c": C2C})
-_FRONT = Kernel(_front, calls={"_head": _HEAD, "_one_frame": ONE_FRAME})
+_FRONT = Kernel(_front, calls={"_head": _HEAD, "_one_frame_into": ONE_FRAME_INTO})
 _BACK = Kernel(_back, calls={"_force_terms": _FORCE_TERMS, "_tail": _TAIL, "_stiff": _STIFF,
                              "_rates": _RATES})
+_STEP_FRONT = Kernel(_step_front, calls={"_stiff": _STIFF, "_divide": IMEX_DIVIDE,
+                                         "_front": _FRONT})
 
 
 class RodKernels(PlanOwner):
@@ -346,7 +368,7 @@ class RodKernels(PlanOwner):
         self.rod = rod
         self.head_k, self.force_k, self.tail_k = _HEAD.get(), _FORCE_TERMS.get(), _TAIL.get()
         self.rates_k, self.front_k, self.back_k = _RATES.get(), _FRONT.get(), _BACK.get()
-        self.symbol_k = _SYMBOL.get()
+        self.symbol_k, self.step_front_k = _SYMBOL.get(), _STEP_FRONT.get()
         self._factors = _one_frame_factors(rod.grid.n, 4)
         self._nyq4 = -(rod.A / rod.eta1) * rod._k_nyq**4       # the symbol's Nyquist entry
         self._none = (np.empty((0, 3)), np.empty((0, 3, 3)))      # the force and frames of none
@@ -365,29 +387,58 @@ class RodKernels(PlanOwner):
         consts = tuple(np.array([getattr(self.rod, name) for name in names])
                        for names in _CONSTANTS)
         return {"_cb": cb, "_rb": rb, "_before": before, "_after": after, "_tail": tail,
-                "_consts": consts}
+                "_consts": consts, "_bound": None}
+
+    def _bind(self) -> tuple:
+        """The compiled calls' arguments that stay the same from call to call (the rod's
+        constants, buffers and its tension solver's arrays, which ``load_state`` fills in
+        place): made at the first call, anew in a copy (:meth:`_fresh`)."""
+        rod = self.rod
+        head = self._head_arguments(None)[1:]
+        recon = (rod.length / TWO_PI, rod._fr.start, rod._x0.start, *self._factors)
+        sigma = (rod._sigma, rod._iw0, rod._ks, rod.eta1, self._nyq4)
+        index = (rod._ps.start, rod._om.start, rod._sl.start, rod._ichi, rod._fr.start)
+        rod_constants = (*self._consts, rod.A, rod.C, rod.eta1, rod.C / rod.eta2, rod._slaving,
+                         rod._tau, rod._turn_twist, self._nyq4)
+        tension = rod.tension.compiled_arguments(0.0, True)[2:] + (self._cb, self._rb)
+        self._bound = (head, recon, sigma, index, rod_constants, tension)
+        return self._bound
+
+    def _points_out(self, points: bool) -> tuple[np.ndarray, np.ndarray]:
+        """New X (N, 3) and frames (N, 3, 3) for the reconstruction (empty without points)."""
+        if not points:
+            return self._none
+        n = self.rod.grid.n
+        return np.empty((n, 3)), np.empty((n, 3, 3))
 
     def front(self, u: np.ndarray, points: bool) -> tuple[np.ndarray, np.ndarray]:
         """:meth:`head` and, when ``points``, :meth:`points` as one compiled call: (X, frames)
         (new arrays; empty without points), the fields in this rod's buffers for
         :meth:`back`."""
-        rod = self.rod
-        _, X, frames = self.front_k(*self._head_arguments(u), points, rod.length / TWO_PI,
-                                    rod._fr.start, rod._x0.start, *self._factors)
+        head, recon = (self._bound or self._bind())[:2]
+        X, frames = self._points_out(points)
+        self.front_k(u, *head, points, *recon, X, frames)
+        return X, frames
+
+    def step_front(self, rhs: np.ndarray, a0: float, m_dtc0: float, u: np.ndarray,
+                   g: np.ndarray, points: bool) -> tuple[np.ndarray, np.ndarray]:
+        """The implicit solve of a multistep step into u and g (sigma from :meth:`symbol` at
+        rhs / a0, into the rod's symbol array) and :meth:`front` at u, one compiled call."""
+        head, recon, sigma = (self._bound or self._bind())[:3]
+        X, frames = self._points_out(points)
+        self.step_front_k(rhs, a0, m_dtc0, u, g, *sigma, *head, points, *recon, X, frames)
         return X, frames
 
     def back(self, u: np.ndarray, t: float, store: bool, force: np.ndarray | None,
-             frames: np.ndarray) -> np.ndarray:
+             frames: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
         """:meth:`force_terms`, :meth:`tail` and :meth:`rates` after :meth:`front` as one
-        compiled call: the explicit rate (a new array)."""
-        rod, forced = self.rod, force is not None
+        compiled call: the explicit rate (into ``out``, else a new array)."""
+        index, rod_constants, tension = (self._bound or self._bind())[3:]
+        forced = force is not None
         force, frames = (np.ascontiguousarray(force), frames) if forced else self._none
-        f = np.empty(rod.layout.size, dtype=complex)
-        rod.tension.iterations = self.back_k(
-            u, rod._ps.start, rod._om.start, rod._sl.start, rod._ichi, rod._fr.start, force,
-            frames, forced, *self._consts, rod.A, rod.C, rod.eta1, rod.C / rod.eta2,
-            rod._slaving, rod._tau, rod._turn_twist, self._nyq4,
-            *rod.tension.compiled_arguments(t, store), self._cb, self._rb, f)
+        f = np.empty(self.rod.layout.size, dtype=complex) if out is None else out
+        self.rod.tension.iterations = self.back_k(u, *index, force, frames, forced,
+                                                  *rod_constants, t, store, *tension, f)
         return f
 
     def fields(self, parts) -> tuple:

@@ -119,21 +119,41 @@ class KirchhoffRod(Model):
             self._sigma[sl] = rod.symbol(u[sl])
         return self._sigma
 
+    @property
+    def solves_steps(self) -> bool:
+        """One compiled rod takes a multistep step's solve itself (:meth:`solve_step`)."""
+        return self.nf == 1 and self.rods[0]._fast is not None
+
+    def solve_step(self, t, rhs, a0, m_dtc0, u, g, f) -> None:
+        """The multistep step's implicit solve into u and g and the explicit rate at u into f
+        (the Problem protocol's ``solve_step``): the solve and the front of the evaluation in
+        one compiled call, the effects, the back in another; the same numbers as
+        :meth:`symbol`, the stepper's division and :meth:`explicit`."""
+        fast = self.rods[0]._fast
+        X, frames = fast.step_front(rhs, a0, m_dtc0, u, g, bool(self.effects))
+        self._back(fast, t, u, X, frames, f)
+
     def explicit(self, t: float, u: np.ndarray) -> np.ndarray:
         fast = self.rods[0]._fast if self.nf == 1 else None
         if fast is not None:              # one compiled rod: two calls around the effects
             X, frames = fast.front(u, bool(self.effects))
-            force = self._force(t, Geometry(X[None], frames[None, :, 0], self._lengths)) \
-                if self.effects else None
-            f = fast.back(u, t, True, None if force is None else force[0], frames)
-            self._last = (t, u.copy(), None)     # None: its fields are in the rod's buffers
-            return f
+            return self._back(fast, t, u, X, frames, None)
         rates = self._evaluate(u, t, store=True)
         self._last = (t, u.copy(), rates)        # fields() of the same state reuses it
         if self.nf == 1:
             return self.rods[0].rates(u, rates[0])
         return np.concatenate([rod.rates(v, r) for rod, v, r in
                                zip(self.rods, self._parts(u), rates, strict=True)])
+
+    def _back(self, fast, t: float, u: np.ndarray, X: np.ndarray, frames: np.ndarray,
+              out: np.ndarray | None) -> np.ndarray:
+        """The effects on one compiled rod's centreline X and the back of its evaluation
+        (:meth:`RodKernels.back`, into ``out`` or a new array)."""
+        force = self._force(t, Geometry(X[None], frames[None, :, 0], self._lengths)) \
+            if self.effects else None
+        f = fast.back(u, t, True, None if force is None else force[0], frames, out)
+        self._last = (t, u.copy(), None)     # None: its fields are in the rod's buffers
+        return f
 
     def _evaluate(self, u: np.ndarray, t: float | None = None, store: bool = True) -> tuple:
         """Every rod's evaluation (:class:`filvtk.models.rod._Rates`) at state u: the

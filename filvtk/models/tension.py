@@ -131,8 +131,11 @@ class TensionSolver(PlanOwner):
         return {"tension": self.history.copy(), "tension_times": self.times.copy()}
 
     def load_state(self, state: dict) -> None:
-        self.history = np.array(state["tension"], dtype=float).reshape(self.DEPTH, self.n)
-        self.times = np.array(state["tension_times"], dtype=float)
+        """The history of a state_dict, into this solver's arrays (in place: the compiled
+        callers keep them)."""
+        self.history[...] = np.asarray(state["tension"], dtype=float).reshape(self.DEPTH,
+                                                                              self.n)
+        self.times[...] = np.asarray(state["tension_times"], dtype=float)
 
 
 def _update(pp, v, r, ph, xh, rz):

@@ -50,6 +50,13 @@ class Problem(Protocol):
     Optional: ``covariant_symbol``, a :class:`~filvtk.timesteppers.fused.CovariantSymbol`
     saying that ``symbol`` has the curve models' covariant form: with numba the multistep
     step is then one compiled loop (:mod:`~filvtk.timesteppers.fused`).
+    Optional: ``solve_step(t, rhs, a0, m_dtc0, u, g, f)``, offered when ``solves_steps`` is
+    true: the implicit solve and explicit evaluation of a multistep step done by the problem
+    itself (its compiled kernels, in one or two calls): u = rhs / (a0 - dt c0 sigma) with
+    sigma = ``symbol(t, rhs / a0)``, g = sigma u and f = ``explicit(t, u)``, written into the
+    writable rows u, g, f of the stepper's history (``rhs`` read only).  The same numbers as
+    the stepper's own division and the two calls; the multistep steppers use it when there is
+    no covariant symbol and no Robert-Asselin filter.
     """
 
     def explicit(self, t: float, u: np.ndarray) -> np.ndarray: ...

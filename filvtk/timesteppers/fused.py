@@ -12,8 +12,10 @@ the history, the symbol at the new level and the division per component in one c
 :func:`imex_solve` instead of about eight numpy calls and ``problem.symbol`` (the per-call
 overhead, not the arithmetic, is the cost at N = 256).  The sums run in another order than the
 numpy path's matmul: equal to rounding, not bitwise.  A problem without a covariant
-symbol (the rod) takes the same step in two compiled calls around its ``symbol``
-(:func:`imex_rhs`, :func:`imex_divide`).  Without numba the numpy path runs, unchanged.
+symbol takes the same step in two compiled calls around its ``symbol``
+(:func:`imex_rhs`, :func:`imex_divide`), or, when it ``solves_steps`` (one compiled rod),
+:func:`combine` and its own ``solve_step``, whose compiled solve calls :func:`imex_divide`
+(the same numbers).  Without numba the numpy path runs, unchanged.
 Imports only numpy (and filvtk.jit).
 """
 

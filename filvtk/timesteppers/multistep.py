@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .base import Scheme, register
-from .fused import IMEX_DIVIDE, IMEX_RHS, IMEX_SOLVE
+from .fused import COMBINE, IMEX_DIVIDE, IMEX_RHS, IMEX_SOLVE
 from .stability import multistep_amplification, multistep_crossings
 from .startup import RadauStart
 from .stepper import Stepper, _readonly
@@ -75,6 +75,10 @@ class MultistepStepper(Stepper):
         #: the compiled step of a general symbol (numba, no Robert-Asselin filter), else None
         self._general = (IMEX_RHS.get(), IMEX_DIVIDE.get()) \
             if self._fused is None and not self.asselin and IMEX_RHS.get() is not None else None
+        #: (combine, the problem's solve_step) when the problem takes the solve itself
+        self._solving = (COMBINE.get(), self.problem.solve_step) \
+            if self._general is not None and getattr(self.problem, "solves_steps", False) \
+            else None
 
     def _fused_arguments(self) -> tuple | None:
         """(kernel, its constant trailing arguments) of the compiled implicit step
@@ -121,6 +125,11 @@ class MultistepStepper(Stepper):
             kernel, args = self._fused
             kernel(self._rows[p], self._hist, self._rhs, q, *args)
             self._f[q][...] = prob.explicit(t1, self._u_ro[q])
+            return
+        if self._solving is not None:                     # the same step, by the problem
+            combine, solve = self._solving
+            combine(self._rows[p], self._hist, self._rhs)
+            solve(t1, self._rhs_ro, self._a0, self._m_dtc0, self._u[q], self._g[q], self._f[q])
             return
         if self._general is not None:                     # the same step, compiled
             rhs, divide = self._general
