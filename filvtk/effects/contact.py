@@ -291,8 +291,7 @@ class ContactForce(Effect):
         if self._built_at is None or self._moved(X) > self._trigger:
             pairs = contact_pairs(X, self.cutoff + self.skin, self._exclude, self.rods)
             self._pairs = (np.ascontiguousarray(pairs[:, 0]), np.ascontiguousarray(pairs[:, 1]))
-            # flat indices of (node, coordinate) for the i-halves, then the j-halves
-            self._slots = (3 * pairs.T.reshape(-1, 1) + np.arange(3)).ravel()
+            self._slots = None                  # the numpy sums' indices, made when needed
             if self._weight is None:            # rods of different spacings: ds_j, ds_i
                 w = self._node_weight
                 self._pair_ds = (w[self._pairs[1]], w[self._pairs[0]])
@@ -339,6 +338,8 @@ class ContactForce(Effect):
             ds_j, ds_i = self._pair_ds
             halves = np.concatenate([diff * ds_j[:, None], diff * -ds_i[:, None]]).ravel()
             weights = self._pair_weights
+        if self._slots is None:     # flat (node, coordinate) of the i-halves, then the j-halves
+            self._slots = (3 * np.concatenate(self._pairs)[:, None] + np.arange(3)).ravel()
         force = np.bincount(self._slots, halves, minlength=3 * m).reshape(m, 3)
         pairs = int(np.count_nonzero(d2 < self.cutoff * self.cutoff))
         return ContactResult(force, pairs, float(np.sqrt(d2.min())), self.law, d2, self._weight,
