@@ -291,17 +291,20 @@ def _front(u, ps, om, sl, m_omega, iks, inyq, turn_twist, A, C, cb, rb, points, 
     return wbar
 
 
-def _step_front(rhs, a0, m_dtc0, uq, gq, sigma, iw0, ks, e1, nyq4, ps, om, sl, m_omega, iks,
-                inyq, turn_twist, A, C, cb, rb, points, scale, fr, x0, phases, constant, inv_k,
-                X, frames):
-    """The implicit solve of a multistep step and :func:`_front` at the new level in one
-    compiled call: sigma at rhs / a0 (:func:`_symbol`: its psi block into sigma), then u = rhs
-    / (a0 - dt c0 sigma) and g = sigma u into uq, gq (the stepper's division, :func:`_divide`);
-    then :func:`_front` at uq (into X and frames); returns wbar."""
-    n = ks.shape[0]
-    wbar = (rhs[iw0] / a0).real / n        # <omega> of the probe rhs / a0, as _symbol reads it
-    _stiff(ks, wbar - turn_twist, A, C * wbar, e1, nyq4, sigma[ps:ps + n])
-    _divide(rhs, sigma, a0, m_dtc0, uq, gq)
+def _step_front(solve, rhs, a0, m_dtc0, uq, gq, sigma, iw0, ks, e1, nyq4, ps, om, sl, m_omega,
+                iks, inyq, turn_twist, A, C, cb, rb, points, scale, fr, x0, phases, constant,
+                inv_k, X, frames):
+    """When ``solve``, the implicit solve of a multistep step: sigma at rhs / a0
+    (:func:`_symbol`: its psi block into sigma), then u = rhs / (a0 - dt c0 sigma) and g =
+    sigma u into uq, gq (the stepper's division, :func:`_divide`); then :func:`_front` at uq
+    (into X and frames), in one compiled call; returns wbar.  Without ``solve`` the front of
+    the state uq alone (rhs, gq untouched): the rod's ``explicit`` takes the same compiled
+    code as its step, one specialization of it and of :func:`_back` for both."""
+    if solve:
+        n = ks.shape[0]
+        wbar = (rhs[iw0] / a0).real / n    # <omega> of the probe rhs / a0, as _symbol reads it
+        _stiff(ks, wbar - turn_twist, A, C * wbar, e1, nyq4, sigma[ps:ps + n])
+        _divide(rhs, sigma, a0, m_dtc0, uq, gq)
     return _front(uq, ps, om, sl, m_omega, iks, inyq, turn_twist, A, C, cb, rb, points, scale,
                   fr, x0, phases, constant, inv_k, X, frames)
 
@@ -367,7 +370,7 @@ class RodKernels(PlanOwner):
     def __init__(self, rod):
         self.rod = rod
         self.head_k, self.force_k, self.tail_k = _HEAD.get(), _FORCE_TERMS.get(), _TAIL.get()
-        self.rates_k, self.front_k, self.back_k = _RATES.get(), _FRONT.get(), _BACK.get()
+        self.rates_k, self.back_k = _RATES.get(), _BACK.get()
         self.symbol_k, self.step_front_k = _SYMBOL.get(), _STEP_FRONT.get()
         self._factors = _one_frame_factors(rod.grid.n, 4)
         self._nyq4 = -(rod.A / rod.eta1) * rod._k_nyq**4       # the symbol's Nyquist entry
@@ -386,8 +389,11 @@ class RodKernels(PlanOwner):
                 c["psig_t_hat"], c["slaving_t"])
         consts = tuple(np.array([getattr(self.rod, name) for name in names])
                        for names in _CONSTANTS)
+        work = np.zeros((2, self.rod.layout.size), dtype=complex)   # front's state, unused g
+        none = np.zeros(0, dtype=complex)
+        none.flags.writeable = False                   # typed as the stepper's read-only rhs
         return {"_cb": cb, "_rb": rb, "_before": before, "_after": after, "_tail": tail,
-                "_consts": consts, "_bound": None}
+                "_consts": consts, "_bound": None, "_work": work, "_rhs_none": none}
 
     def _bind(self) -> tuple:
         """The compiled calls' arguments that stay the same from call to call (the rod's
@@ -412,21 +418,31 @@ class RodKernels(PlanOwner):
         return np.empty((n, 3)), np.empty((n, 3, 3))
 
     def front(self, u: np.ndarray, points: bool) -> tuple[np.ndarray, np.ndarray]:
-        """:meth:`head` and, when ``points``, :meth:`points` as one compiled call: (X, frames)
-        (new arrays; empty without points), the fields in this rod's buffers for
-        :meth:`back`."""
-        head, recon = (self._bound or self._bind())[:2]
+        """:meth:`head` and, when ``points``, :meth:`points` as one compiled call at a copy of
+        u (:attr:`state`, which :meth:`back` then reads): (X, frames) (new arrays; empty
+        without points), the fields in this rod's buffers for :meth:`back`."""
+        head, recon, sigma = (self._bound or self._bind())[:3]
         X, frames = self._points_out(points)
-        self.front_k(u, *head, points, *recon, X, frames)
+        state, dummy = self._work
+        state[...] = u
+        self.step_front_k(False, self._rhs_none, 1.0, 0.0, state, dummy, *sigma, *head, points,
+                          *recon, X, frames)
         return X, frames
+
+    @property
+    def state(self) -> np.ndarray:
+        """The copy of the state the last :meth:`front` evaluated (for :meth:`back`)."""
+        return self._work[0]
 
     def step_front(self, rhs: np.ndarray, a0: float, m_dtc0: float, u: np.ndarray,
                    g: np.ndarray, points: bool) -> tuple[np.ndarray, np.ndarray]:
         """The implicit solve of a multistep step into u and g (sigma from :meth:`symbol` at
-        rhs / a0, into the rod's symbol array) and :meth:`front` at u, one compiled call."""
+        rhs / a0, into the rod's symbol array) and :meth:`front` at u, one compiled call;
+        ``rhs`` read only (a read-only view)."""
         head, recon, sigma = (self._bound or self._bind())[:3]
         X, frames = self._points_out(points)
-        self.step_front_k(rhs, a0, m_dtc0, u, g, *sigma, *head, points, *recon, X, frames)
+        self.step_front_k(True, rhs, a0, m_dtc0, u, g, *sigma, *head, points, *recon, X,
+                          frames)
         return X, frames
 
     def back(self, u: np.ndarray, t: float, store: bool, force: np.ndarray | None,

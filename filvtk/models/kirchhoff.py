@@ -137,7 +137,7 @@ class KirchhoffRod(Model):
         fast = self.rods[0]._fast if self.nf == 1 else None
         if fast is not None:              # one compiled rod: two calls around the effects
             X, frames = fast.front(u, bool(self.effects))
-            return self._back(fast, t, u, X, frames, None)
+            return self._back(fast, t, fast.state, X, frames, None)
         rates = self._evaluate(u, t, store=True)
         self._last = (t, u.copy(), rates)        # fields() of the same state reuses it
         if self.nf == 1:
