@@ -238,3 +238,25 @@ def test_a_compiled_clover_imports_no_scipy_spatial_fft_or_linalg():
     backend, loaded, dot, conv, linalg_after = json.loads(out.splitlines()[-1])
     assert dot == [0.0, 0.0] and conv == [0.0] * 5 and linalg_after
     assert backend == "numba" and loaded == []
+
+
+RUN_PROBE = """
+import json, sys
+from filvtk.cli import main
+
+code = main(["run", "examples/clover.toml", "--set", "time.end=0.2", "--out", sys.argv[1],
+             "--quiet"])
+print(json.dumps([code, sorted(m for m in ("xml.sax", "urllib.request", "ssl",
+                                         "xml.etree.ElementTree") if m in sys.modules)]))
+"""
+
+
+def test_a_run_with_its_output_imports_no_xml_sax_urllib_or_ssl(tmp_path):
+    """The .vtp writer quotes its attributes itself: ``xml.sax.saxutils`` would import
+    ``urllib.request`` and ``ssl`` (20 ms of every run's start); ElementTree, which only the
+    reading of a .pvd needs (a resumed run), is imported there (5 ms)."""
+    out = subprocess.run([sys.executable, "-c", RUN_PROBE, str(tmp_path / "run")], cwd=ROOT,
+                         capture_output=True, text=True, check=True).stdout
+    code, loaded = json.loads(out.splitlines()[-1])
+    assert code == 0 and (tmp_path / "run" / "tube.pvd").is_file()
+    assert loaded == []

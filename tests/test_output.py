@@ -613,3 +613,15 @@ def test_paraview_511_reads_the_series(tmp_path):
         assert n_points is None or int(npts) == n_points
         assert float(time) == TIMES[2] and float(kappa1) == pytest.approx(1 / r)
         assert int(n_arrays) >= len(POINT_ARRAYS) + 2          # + contact_force, filament_id
+
+
+@pytest.mark.parametrize("value", ["kappa1", "a&b<c>d", 'say "hi"', "it's", "both ' and \"",
+                                   "tab\tnew\nline\rreturn", "", "tube/tube_0001.vtp"])
+def test_the_vtp_writers_attribute_quoting_is_xml_sax_s(value):
+    """The .vtp and .pvd writers quote attribute values as ``xml.sax.saxutils.quoteattr``
+    does (without importing it: it imports urllib and ssl)."""
+    from xml.sax.saxutils import quoteattr
+
+    from filvtk.output.vtp import _quoteattr
+
+    assert _quoteattr(value) == quoteattr(value)

@@ -21,9 +21,7 @@ import math
 import os
 import re
 import struct
-import xml.etree.ElementTree as ET
 from pathlib import Path
-from xml.sax.saxutils import quoteattr
 
 import numpy as np
 
@@ -39,10 +37,27 @@ _VTK_TYPES = {"f8": "Float64", "f4": "Float32", "i8": "Int64", "i4": "Int32", "i
               "i1": "Int8", "u8": "UInt64", "u4": "UInt32", "u2": "UInt16", "u1": "UInt8"}
 
 
+#: what an XML attribute value escapes (``xml.sax.saxutils.quoteattr``'s entities)
+_ATTRIBUTE_ESCAPES = {ord("&"): "&amp;", ord("<"): "&lt;", ord(">"): "&gt;", ord("\n"): "&#10;",
+                      ord("\r"): "&#13;", ord("\t"): "&#9;"}
+
+
+def _quoteattr(data: str) -> str:
+    """``xml.sax.saxutils.quoteattr``: &, <, >, newlines and tabs escaped, the value quoted
+    (in single quotes when it holds a double one and no single one).  Here because
+    ``xml.sax.saxutils`` imports ``urllib.request`` and ``ssl``: 20 ms of every run's start."""
+    data = data.translate(_ATTRIBUTE_ESCAPES)
+    if '"' not in data:
+        return f'"{data}"'
+    if "'" not in data:
+        return f"'{data}'"
+    return '"{}"'.format(data.replace('"', "&quot;"))
+
+
 @functools.lru_cache(maxsize=256)
 def _quoted(name: str) -> str:
     """``name`` as an XML attribute value, quotes included (the same names come every frame)."""
-    return quoteattr(name)
+    return _quoteattr(name)
 
 
 def _le(values) -> np.ndarray:
@@ -148,6 +163,8 @@ def read_pvd(path: str | os.PathLike) -> list[tuple[float, str]]:
     OSError
         when it cannot be read.
     """
+    import xml.etree.ElementTree as ET  # here: 5 ms of every start, and a run reads none
+
     try:
         root = ET.parse(path).getroot()
         entries = [(float(ds.get("timestep", "0")), ds.get("file", ""))
@@ -185,7 +202,7 @@ class PVDWriter:
     def _add(self, time: float, file: str) -> None:
         self.entries.append((float(time), file))
         self._lines.append(f'    <DataSet timestep="{float(time)!r}" part="0" '
-                           f"file={quoteattr(file)}/>\n")
+                           f"file={_quoteattr(file)}/>\n")
 
     def append(self, time: float, file: str) -> None:
         """Add the entry ``<DataSet timestep="time" part="0" file="file"/>`` and rewrite."""
