@@ -25,6 +25,7 @@ docs/extending.md walks through a complete example.
 
 from __future__ import annotations
 
+import functools
 import importlib
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -67,9 +68,7 @@ class Registry:
         """name -> :class:`Entry` (the built-ins, then the entry points' parts, loaded now)."""
         if self._entries is None:
             self._entries = dict(importlib.import_module(self.package).BUILTIN)
-            from importlib.metadata import entry_points
-
-            for ep in entry_points(group=self.group):
+            for ep in _installed_entry_points().select(group=self.group):
                 if ep.name not in self._entries:
                     self._put(ep.load(), ep.name)
         return self._entries
@@ -104,6 +103,15 @@ class Registry:
             cls = getattr(importlib.import_module(module), attr)
             self._entries[name] = entry = Entry(cls, entry.models, entry.selector)
         return entry.target
+
+
+@functools.lru_cache(maxsize=1)
+def _installed_entry_points():
+    """Every installed distribution's entry points, read once for both registries (each
+    reading scans all of them: 12 ms here, and importing importlib.metadata 15 ms more)."""
+    from importlib.metadata import entry_points
+
+    return entry_points()
 
 
 MODELS = Registry("model", "filvtk.models", "filvtk.models")
