@@ -247,16 +247,18 @@ from filvtk.cli import main
 code = main(["run", "examples/clover.toml", "--set", "time.end=0.2", "--out", sys.argv[1],
              "--quiet"])
 print(json.dumps([code, sorted(m for m in ("xml.sax", "urllib.request", "ssl",
-                                         "xml.etree.ElementTree") if m in sys.modules)]))
+                                         "xml.etree.ElementTree", "h5py") if m in sys.modules)]))
 """
 
 
-def test_a_run_with_its_output_imports_no_xml_sax_urllib_or_ssl(tmp_path):
+def test_a_run_with_its_output_imports_no_xml_sax_urllib_ssl_or_h5py(tmp_path):
     """The .vtp writer quotes its attributes itself: ``xml.sax.saxutils`` would import
     ``urllib.request`` and ``ssl`` (20 ms of every run's start); ElementTree, which only the
-    reading of a .pvd needs (a resumed run), is imported there (5 ms)."""
+    reading of a .pvd needs (a resumed run), is imported there (5 ms); and h5py (60 ms, 10 MiB)
+    only by the writer process, which writes state.h5 and the checkpoints, or by a resumed
+    run's cutting back of its state.h5."""
     out = subprocess.run([sys.executable, "-c", RUN_PROBE, str(tmp_path / "run")], cwd=ROOT,
                          capture_output=True, text=True, check=True).stdout
     code, loaded = json.loads(out.splitlines()[-1])
     assert code == 0 and (tmp_path / "run" / "tube.pvd").is_file()
-    assert loaded == []
+    assert (tmp_path / "run" / "state.h5").is_file() and loaded == []

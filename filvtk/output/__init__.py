@@ -227,12 +227,12 @@ class OutputWriter:
                 path.unlink(missing_ok=True)
 
     def _setup_state(self, resume_time: float | None, keep: int | None) -> None:
-        from .h5 import truncate_state
-
         self.state = None
         path = self.dir / "state.h5"
         self._state_append = resume_time is not None and path.exists()
         if self._state_append:
+            from .h5 import truncate_state    # here: h5py takes 60 ms to import
+
             truncate_state(path, resume_time, keep)
         elif resume_time is None:
             path.unlink(missing_ok=True)
