@@ -389,7 +389,7 @@ class RodKernels(PlanOwner):
                 c["psig_t_hat"], c["slaving_t"])
         consts = tuple(np.array([getattr(self.rod, name) for name in names])
                        for names in _CONSTANTS)
-        work = np.zeros((2, self.rod.layout.size), dtype=complex)   # front's state, unused g
+        work = np.zeros((2, self.rod.layout.size), dtype=complex)   # front's state and g
         none = np.zeros(0, dtype=complex)
         none.flags.writeable = False                   # typed as the stepper's read-only rhs
         return {"_cb": cb, "_rb": rb, "_before": before, "_after": after, "_tail": tail,
@@ -421,13 +421,9 @@ class RodKernels(PlanOwner):
         """:meth:`head` and, when ``points``, :meth:`points` as one compiled call at a copy of
         u (:attr:`state`, which :meth:`back` then reads): (X, frames) (new arrays; empty
         without points), the fields in this rod's buffers for :meth:`back`."""
-        head, recon, sigma = (self._bound or self._bind())[:3]
-        X, frames = self._points_out(points)
-        state, dummy = self._work
+        state, unused_g = self._work
         state[...] = u
-        self.step_front_k(False, self._rhs_none, 1.0, 0.0, state, dummy, *sigma, *head, points,
-                          *recon, X, frames)
-        return X, frames
+        return self.step_front(self._rhs_none, 1.0, 0.0, state, unused_g, points, solve=False)
 
     @property
     def state(self) -> np.ndarray:
@@ -435,13 +431,14 @@ class RodKernels(PlanOwner):
         return self._work[0]
 
     def step_front(self, rhs: np.ndarray, a0: float, m_dtc0: float, u: np.ndarray,
-                   g: np.ndarray, points: bool) -> tuple[np.ndarray, np.ndarray]:
+                   g: np.ndarray, points: bool, solve: bool = True
+                   ) -> tuple[np.ndarray, np.ndarray]:
         """The implicit solve of a multistep step into u and g (sigma from :meth:`symbol` at
-        rhs / a0, into the rod's symbol array) and :meth:`front` at u, one compiled call;
-        ``rhs`` read only (a read-only view)."""
+        rhs / a0, into the rod's symbol array; without ``solve``, u as it is) and
+        :meth:`front` at u, one compiled call; ``rhs`` read only (a read-only view)."""
         head, recon, sigma = (self._bound or self._bind())[:3]
         X, frames = self._points_out(points)
-        self.step_front_k(True, rhs, a0, m_dtc0, u, g, *sigma, *head, points, *recon, X,
+        self.step_front_k(solve, rhs, a0, m_dtc0, u, g, *sigma, *head, points, *recon, X,
                           frames)
         return X, frames
 

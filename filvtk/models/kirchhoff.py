@@ -131,13 +131,13 @@ class KirchhoffRod(Model):
         :meth:`symbol`, the stepper's division and :meth:`explicit`."""
         fast = self.rods[0]._fast
         X, frames = fast.step_front(rhs, a0, m_dtc0, u, g, bool(self.effects))
-        self._back(fast, t, u, X, frames, f)
+        self._effects_and_back(fast, t, u, X, frames, f)
 
     def explicit(self, t: float, u: np.ndarray) -> np.ndarray:
         fast = self.rods[0]._fast if self.nf == 1 else None
         if fast is not None:              # one compiled rod: two calls around the effects
             X, frames = fast.front(u, bool(self.effects))
-            return self._back(fast, t, fast.state, X, frames, None)
+            return self._effects_and_back(fast, t, fast.state, X, frames, None)
         rates = self._evaluate(u, t, store=True)
         self._last = (t, u.copy(), rates)        # fields() of the same state reuses it
         if self.nf == 1:
@@ -145,8 +145,8 @@ class KirchhoffRod(Model):
         return np.concatenate([rod.rates(v, r) for rod, v, r in
                                zip(self.rods, self._parts(u), rates, strict=True)])
 
-    def _back(self, fast, t: float, u: np.ndarray, X: np.ndarray, frames: np.ndarray,
-              out: np.ndarray | None) -> np.ndarray:
+    def _effects_and_back(self, fast, t: float, u: np.ndarray, X: np.ndarray,
+                          frames: np.ndarray, out: np.ndarray | None) -> np.ndarray:
         """The effects on one compiled rod's centreline X and the back of its evaluation
         (:meth:`RodKernels.back`, into ``out`` or a new array)."""
         force = self._force(t, Geometry(X[None], frames[None, :, 0], self._lengths)) \

@@ -231,7 +231,7 @@ class OutputWriter:
         path = self.dir / "state.h5"
         self._state_append = resume_time is not None and path.exists()
         if self._state_append:
-            from .h5 import truncate_state    # here: h5py takes 60 ms to import
+            from .h5 import truncate_state  # here: h5py takes 60 ms to import
 
             truncate_state(path, resume_time, keep)
         elif resume_time is None:
