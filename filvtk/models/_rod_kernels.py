@@ -121,8 +121,8 @@ def _velocities(d, psi, cpsi, e, es, lam, lam_s, b, omega_ss, gg, forced, A, C, 
             qk += gg[0, k]
             dq += gg[2, k]
             wk += gg[1, k].real
-        qk /= e1
-        dq /= e1
+        qk = complex(qk.real / e1, qk.imag / e1)      # numba's complex / real: three
+        dq = complex(dq.real / e1, dq.imag / e1)      # divisions and branches (the same bits)
         wk /= e1
         ck = wk * p + dq
         g = (cpsi[k] * dq).imag
@@ -149,7 +149,8 @@ def _curvature_rate(z, cphase, psi_g, psi, e, d1, slaving, zeta, A, coef, tau, t
         th = z[1, k].imag - t0
         theta[k] = th
         spin = (z[1, k].real - s0) + th
-        st = ((e[k] * psi[k] - A * d1[k]) * cphase[k] * coef - slaving[k]) / tau
+        st = (e[k] * psi[k] - A * d1[k]) * cphase[k] * coef - slaving[k]
+        st = complex(st.real / tau, st.imag / tau)
         slaving_t[k] = st
         out[k] = z[0, k] * cphase[k] - (1j * spin) * psi_g[k] - z[2, k].real * slaving[k] \
             - zeta[k] * st
