@@ -20,7 +20,7 @@ import numpy as np
 from .jit import C2C, C2R, R2C, Kernel
 from .spectral import AXIS_2, PlanOwner, planned
 
-__all__ = ["ManyFrames", "ONE_FRAME", "ONE_FRAME_INTO", "full_phases"]
+__all__ = ["ManyFrames", "ONE_FRAME", "ONE_FRAME_INTO", "FRAME_FROM_MOMENTS", "full_phases"]
 
 TWO_PI = 2.0 * np.pi
 
@@ -175,6 +175,14 @@ def _one_frame_into(scale, spectrum, omega, frame0, x0, phases, constant, inv_k,
         for j in range(n):
             spectra[r, 0, j] = spectrum[j] * phases[r, j]
     _c2c(spectra, moments, AXIS_2, False, 1.0 / n, 1)
+    _frame_from_moments(scale, moments, omega, frame0, x0, constant, inv_k, X, frames)
+
+
+def _frame_from_moments(scale, moments, omega, frame0, x0, constant, inv_k, X, frames):
+    """The rest of :func:`_one_frame_into` from the Magnus moments of psi (p, 1, N), the
+    inverse transform of its spectrum times the phase factors (a caller that transforms other
+    rows at once gives them: the rod's head)."""
+    n = moments.shape[2]
     q = np.empty((8, 1, n))
     _cell_rotations(moments, constant, np.full(1, scale), np.full(1, omega), q)
     tangents = np.empty((1, 4, n))
@@ -193,12 +201,14 @@ _KERNELS = {name: Kernel(fn) for name, fn in (
     ("moment_spectra", _moment_spectra), ("antiderivative", _antiderivative), ("points", _points),
     ("rotations", _cell_rotations))}
 _KERNELS["products"] = Kernel(_frame_products, calls={"_rotation": ROTATION})
-#: the compiled :func:`_one_frame_into` and :func:`_one_frame` (the rod's reconstruction:
-#: ``frames_and_points``)
-ONE_FRAME_INTO = Kernel(_one_frame_into, calls={
+#: the compiled :func:`_frame_from_moments`, :func:`_one_frame_into` and :func:`_one_frame`
+#: (the rod's reconstruction: ``frames_and_points``)
+FRAME_FROM_MOMENTS = Kernel(_frame_from_moments, calls={
     "_cell_rotations": _KERNELS["rotations"], "_frame_products": _KERNELS["products"],
     "_antiderivative": _KERNELS["antiderivative"], "_points": _KERNELS["points"],
-    "_c2c": C2C, "_r2c": R2C, "_c2r": C2R})
+    "_r2c": R2C, "_c2r": C2R})
+ONE_FRAME_INTO = Kernel(_one_frame_into, calls={"_frame_from_moments": FRAME_FROM_MOMENTS,
+                                                "_c2c": C2C})
 ONE_FRAME = Kernel(_one_frame, calls={"_one_frame_into": ONE_FRAME_INTO})
 #: the names _one_frame_into calls rocket-fft's transforms by (:class:`filvtk.jit.Native`),
 #: bound when it is compiled

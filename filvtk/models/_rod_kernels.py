@@ -21,7 +21,7 @@ from __future__ import annotations
 import numpy as np
 
 from .. import jit
-from .._many_frames import ONE_FRAME_INTO, _one_frame_into
+from .._many_frames import FRAME_FROM_MOMENTS, _frame_from_moments
 from ..curve import _one_frame_factors, frames_and_points
 from ..jit import C2C, Kernel
 from ..spectral import AXIS_0, AXIS_1, PlanOwner
@@ -182,10 +182,13 @@ _R_ROWS = ("omega", "omega_s", "omega_ss", "zeta", "kappa2", "b", "rhs", "tensio
            "theta")
 
 
-def _head(u, ps, om, sl, m_omega, iks, inyq, turn_twist, A, C, cb, rb):
+def _head(u, ps, om, sl, m_omega, iks, inyq, turn_twist, A, C, cb, rb, phases, moments):
     """Rod.head as one compiled call, its three transforms inside (numpy's FFT): the fields
     (and the spectrum of psi, for the reconstruction) into the rows of cb (complex) and rb
-    (real) named by _C_ROWS and _R_ROWS; returns wbar."""
+    (real) named by _C_ROWS and _R_ROWS; returns wbar.  With moments (p, 1, N), p > 0, also
+    the Magnus moments of psi for the reconstruction (the phase factors' first p rows): their
+    inverse transform goes with the derivatives' (the four lanes of one vector and one row
+    more, instead of two rows after them)."""
     n = m_omega.shape[1]
     omega_hat, slaving, psi_g, cphase, psi, ik = cb[0], cb[1], cb[2], cb[3], cb[4], cb[5]
     dpsi, cpsi, e, es = cb[6:9], cb[9], cb[10], cb[11]
@@ -202,11 +205,19 @@ def _head(u, ps, om, sl, m_omega, iks, inyq, turn_twist, A, C, cb, rb):
         omega_ss[k], zeta[k] = a[2, k].real, a[3, k].real
     _shape(a, slaving, psi_g, cphase, psi)
     wbar = omega_hat[0].real / n
-    d, psi_hat = np.empty((4, n), dtype=np.complex128), cb[12]
+    p = moments.shape[0]
+    rows = max(4, 3 + p)                # four rows transform at once (the fourth: zeros)
+    d, psi_hat = np.empty((rows, n), dtype=np.complex128), cb[12]
     _c2c(psi, psi_hat, AXIS_0, True, 1.0, 1)
     _derivatives(psi_hat, iks, inyq, wbar - turn_twist, ik, d)
-    d[3, :] = 0.0                       # four rows transform at once; row 9, cpsi, comes next
-    _c2c(d, cb[6:10], AXIS_1, False, 1.0 / n, 1)
+    d[3, :] = 0.0
+    for r in range(p):
+        for k in range(n):
+            d[3 + r, k] = psi_hat[k] * phases[r, k]
+    _c2c(d, cb[6:6 + rows], AXIS_1, False, 1.0 / n, 1)    # rows 9 - 11 come next (cpsi, e, es)
+    for r in range(p):
+        for k in range(n):
+            moments[r, 0, k] = cb[9 + r, k]
     _moments(psi, dpsi, omega, omega_s, A, C, cpsi, rb[4], e, es, rb[5], rb[6])
     return wbar
 
@@ -276,10 +287,12 @@ def _rates(u, ps, om, sl, ichi, fr, sigma, psig_t_hat, filt, omega_hat, half_sig
 
 def _front(u, ps, om, sl, m_omega, iks, inyq, turn_twist, A, C, cb, rb, points, scale, fr, x0,
            phases, constant, inv_k, X, frames):
-    """:func:`_head` and, when ``points``, the reconstruction from the spectrum of psi it
-    leaves in cb (:data:`filvtk._many_frames.ONE_FRAME_INTO`, base frame and point from u)
+    """:func:`_head` and, when ``points``, the reconstruction from the Magnus moments it
+    computes (:data:`filvtk._many_frames.FRAME_FROM_MOMENTS`, base frame and point from u)
     into X (N, 3) and frames (N, 3, 3) in one compiled call; returns wbar."""
-    wbar = _head(u, ps, om, sl, m_omega, iks, inyq, turn_twist, A, C, cb, rb)
+    n = phases.shape[1]
+    moments = np.empty((phases.shape[0] if points else 0, 1, n), dtype=np.complex128)
+    wbar = _head(u, ps, om, sl, m_omega, iks, inyq, turn_twist, A, C, cb, rb, phases, moments)
     if not points:
         return wbar
     frame0, x0r = np.empty((3, 3)), np.empty(3)
@@ -287,8 +300,8 @@ def _front(u, ps, om, sl, m_omega, iks, inyq, turn_twist, A, C, cb, rb, points, 
         x0r[a] = u[x0 + a].real
         for b in range(3):
             frame0[a, b] = u[fr + 3 * a + b].real
-    _one_frame_into(scale, cb[12], wbar - turn_twist, frame0, x0r, phases, constant, inv_k, X,
-                    frames)
+    _frame_from_moments(scale, moments, wbar - turn_twist, frame0, x0r, constant, inv_k, X,
+                        frames)
     return wbar
 
 
@@ -349,7 +362,7 @@ _FORCE_TERMS = Kernel(_force_terms, calls={"_components": _COMPONENTS, "_filtere
 _TAIL = Kernel(_tail, calls={"_velocities": _VELOCITIES, "_spins": _SPINS,
                              "_curvature_rate": _RATE, "_forced_rhs": _FORCED, "_solve": SOLVE,
                              "_c2c": C2C})
-_FRONT = Kernel(_front, calls={"_head": _HEAD, "_one_frame_into": ONE_FRAME_INTO})
+_FRONT = Kernel(_front, calls={"_head": _HEAD, "_frame_from_moments": FRAME_FROM_MOMENTS})
 _BACK = Kernel(_back, calls={"_force_terms": _FORCE_TERMS, "_tail": _TAIL, "_stiff": _STIFF,
                              "_rates": _RATES})
 _STEP_FRONT = Kernel(_step_front, calls={"_stiff": _STIFF, "_divide": IMEX_DIVIDE,
@@ -484,7 +497,9 @@ class RodKernels(PlanOwner):
                 rod._inyq, rod._turn_twist, rod.A, rod.C, self._cb, self._rb)
 
     def head(self, u: np.ndarray) -> tuple:
-        return self._before + (self.head_k(*self._head_arguments(u)),) + self._after
+        no_moments = np.empty((0, 1, self.rod.grid.n), dtype=complex)
+        return self._before + (self.head_k(*self._head_arguments(u), self._factors[0],
+                                           no_moments),) + self._after
 
     def points(self, u: np.ndarray, head: tuple) -> tuple[np.ndarray, np.ndarray]:
         """Rod.points from the spectrum of psi that :meth:`head` left in the buffer."""
