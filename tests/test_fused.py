@@ -110,6 +110,42 @@ def test_the_rods_own_solve_is_the_general_compiled_step_bitwise():
         assert np.array_equal(value, general.model.state_dict()[key], equal_nan=True), key
 
 
+@needs_numba
+def test_the_compiled_division_is_pythons_complex_division_bitwise():
+    """imex_divide gives the bits of Python's complex arithmetic (CPython's, which numba's
+    follows) for u = rhs / (sigma m + a0) and g = sigma u: for real symbols, where it takes
+    its short path, and complex ones, with signed zeros, infinities and huge and tiny
+    entries among them."""
+    from filvtk.timesteppers.fused import IMEX_DIVIDE
+
+    divide = IMEX_DIVIDE.get()
+    rng = np.random.default_rng(7)
+    special = np.array([0.0, -0.0, np.inf, -np.inf, 1e-310, -1e-310, 1e300, -1e300, 1.0])
+    n = 400
+    for complex_symbol in (False, True):
+        rhs = rng.standard_normal(n) + 1j * rng.standard_normal(n)
+        rhs.real[:40], rhs.imag[40:80] = rng.choice(special, 40), rng.choice(special, 40)
+        sr = rng.standard_normal(n) * 10.0 ** rng.integers(-6, 9, n)
+        sr[80:100] = rng.choice(special, 20)
+        si = rng.standard_normal(n) if complex_symbol else np.where(rng.random(n) < 0.5,
+                                                                    0.0, -0.0)
+        sigma = sr + 1j * si
+        a0, m = 11.0 / 6.0, -1.25e-3
+        u, g = np.empty(n, complex), np.empty(n, complex)
+        divide(rhs, sigma, a0, m, u, g)
+        with np.errstate(all="ignore"):
+            for j in range(n):
+                try:
+                    v = complex(rhs[j]) / (complex(sigma[j]) * m + a0)
+                except ZeroDivisionError:
+                    continue
+                w = complex(sigma[j]) * v
+                for got, want in ((u[j], v), (g[j], w)):
+                    for a, b in ((got.real, want.real), (got.imag, want.imag)):
+                        assert (np.isnan(a) and np.isnan(b)) or \
+                            np.float64(a).tobytes() == np.float64(b).tobytes(), (j, got, want)
+
+
 def test_several_rods_and_numpy_rods_take_the_general_step(monkeypatch):
     """Only one compiled rod solves the step itself: two rods, or the numpy code, leave it
     to the stepper."""

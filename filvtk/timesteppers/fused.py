@@ -21,6 +21,7 @@ Imports only numpy (and filvtk.jit).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -132,11 +133,24 @@ def imex_rhs(row, hist, rhs, a0, probe):
 
 
 def imex_divide(rhs, sigma, a0, m_dtc0, uq, gq):
-    """u = rhs / (a0 - dt c0 sigma) and g = sigma u for a general symbol array (compiled)."""
+    """u = rhs / (a0 - dt c0 sigma) and g = sigma u for a general symbol array (compiled).
+
+    Where the denominator d is real (a real symbol: the rod's), the quotient is CPython's
+    complex division (numba's) written out for d.imag = 0: its ratio d.imag / d.real is a
+    signed zero, two of its three divisions remain and its branches go: the same bits
+    (4.7 -> 3.2 us for the rod's 781 components)."""
     for j in range(rhs.shape[0]):
-        v = rhs[j] / (sigma[j] * m_dtc0 + a0)
+        s = sigma[j]
+        d = s * m_dtc0 + a0
+        br, bi = d.real, d.imag
+        if bi == 0.0 and br != 0.0:
+            ratio = math.copysign(0.0, bi) * math.copysign(1.0, br)    # = bi / br
+            z = rhs[j]                                     # br + bi ratio = br below
+            v = complex((z.real + z.imag * ratio) / br, (z.imag - z.real * ratio) / br)
+        else:
+            v = rhs[j] / d
         uq[j] = v
-        gq[j] = sigma[j] * v
+        gq[j] = s * v
 
 
 #: the implicit step of a problem without a covariant symbol, in two compiled calls around
