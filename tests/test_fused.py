@@ -133,17 +133,16 @@ def test_the_compiled_division_is_pythons_complex_division_bitwise():
         a0, m = 11.0 / 6.0, -1.25e-3
         u, g = np.empty(n, complex), np.empty(n, complex)
         divide(rhs, sigma, a0, m, u, g)
-        with np.errstate(all="ignore"):
-            for j in range(n):
-                try:
-                    v = complex(rhs[j]) / (complex(sigma[j]) * m + a0)
-                except ZeroDivisionError:
-                    continue
-                w = complex(sigma[j]) * v
-                for got, want in ((u[j], v), (g[j], w)):
-                    for a, b in ((got.real, want.real), (got.imag, want.imag)):
-                        assert (np.isnan(a) and np.isnan(b)) or \
-                            np.float64(a).tobytes() == np.float64(b).tobytes(), (j, got, want)
+        for j in range(n):
+            try:
+                v = complex(rhs[j]) / (complex(sigma[j]) * m + a0)
+            except ZeroDivisionError:
+                continue
+            w = complex(sigma[j]) * v
+            for got, want in ((u[j], v), (g[j], w)):
+                for a, b in ((got.real, want.real), (got.imag, want.imag)):
+                    assert (np.isnan(a) and np.isnan(b)) or \
+                        np.float64(a).tobytes() == np.float64(b).tobytes(), (j, got, want)
 
 
 def test_several_rods_and_numpy_rods_take_the_general_step(monkeypatch):

@@ -185,10 +185,11 @@ _R_ROWS = ("omega", "omega_s", "omega_ss", "zeta", "kappa2", "b", "rhs", "tensio
 def _head(u, ps, om, sl, m_omega, iks, inyq, turn_twist, A, C, cb, rb, phases, moments):
     """Rod.head as one compiled call, its three transforms inside (numpy's FFT): the fields
     (and the spectrum of psi, for the reconstruction) into the rows of cb (complex) and rb
-    (real) named by _C_ROWS and _R_ROWS; returns wbar.  With moments (p, 1, N), p > 0, also
-    the Magnus moments of psi for the reconstruction (the phase factors' first p rows): their
-    inverse transform goes with the derivatives' (the four lanes of one vector and one row
-    more, instead of two rows after them)."""
+    (real) named by _C_ROWS and _R_ROWS; returns wbar.  With moments (p, 1, N), 0 < p <= 3,
+    also the Magnus moments of psi for the reconstruction (the phase factors' first p rows):
+    their inverse transform goes with the derivatives' into rows 6 - 8 + p of cb (rows 9 - 11
+    are written after them), the four lanes of one vector and p - 1 rows, instead of p rows
+    after them."""
     n = m_omega.shape[1]
     omega_hat, slaving, psi_g, cphase, psi, ik = cb[0], cb[1], cb[2], cb[3], cb[4], cb[5]
     dpsi, cpsi, e, es = cb[6:9], cb[9], cb[10], cb[11]
@@ -206,15 +207,16 @@ def _head(u, ps, om, sl, m_omega, iks, inyq, turn_twist, A, C, cb, rb, phases, m
     _shape(a, slaving, psi_g, cphase, psi)
     wbar = omega_hat[0].real / n
     p = moments.shape[0]
-    rows = max(4, 3 + p)                # four rows transform at once (the fourth: zeros)
+    rows = max(4, 3 + p)
     d, psi_hat = np.empty((rows, n), dtype=np.complex128), cb[12]
     _c2c(psi, psi_hat, AXIS_0, True, 1.0, 1)
     _derivatives(psi_hat, iks, inyq, wbar - turn_twist, ik, d)
-    d[3, :] = 0.0
+    if p == 0:
+        d[3, :] = 0.0                   # four rows transform at once (the fourth: zeros)
     for r in range(p):
         for k in range(n):
             d[3 + r, k] = psi_hat[k] * phases[r, k]
-    _c2c(d, cb[6:6 + rows], AXIS_1, False, 1.0 / n, 1)    # rows 9 - 11 come next (cpsi, e, es)
+    _c2c(d, cb[6:6 + rows], AXIS_1, False, 1.0 / n, 1)
     for r in range(p):
         for k in range(n):
             moments[r, 0, k] = cb[9 + r, k]
