@@ -5,6 +5,8 @@ replace; the numpy code where numba is switched off."""
 from __future__ import annotations
 
 import os
+import subprocess
+import sys
 import warnings
 from pathlib import Path
 
@@ -110,39 +112,52 @@ def test_the_rods_own_solve_is_the_general_compiled_step_bitwise():
         assert np.array_equal(value, general.model.state_dict()[key], equal_nan=True), key
 
 
-@needs_numba
-def test_the_compiled_division_is_pythons_complex_division_bitwise():
-    """imex_divide gives the bits of Python's complex arithmetic (CPython's, which numba's
-    follows) for u = rhs / (sigma m + a0) and g = sigma u: for real symbols, where it takes
-    its short path, and complex ones, with signed zeros, infinities and huge and tiny
-    entries among them."""
-    from filvtk.timesteppers.fused import IMEX_DIVIDE
+#: run in a new process with an empty numba cache: imex_solve (contraction on) divides complex
+#: numbers first, then imex_divide is compiled and compared with Python's complex arithmetic
+_DIVISION = """
+import numpy as np
+from filvtk.timesteppers.fused import IMEX_DIVIDE, IMEX_SOLVE
 
-    divide = IMEX_DIVIDE.get()
-    rng = np.random.default_rng(7)
-    special = np.array([0.0, -0.0, np.inf, -np.inf, 1e-310, -1e-310, 1e300, -1e300, 1.0])
-    n = 400
-    for complex_symbol in (False, True):
-        rhs = rng.standard_normal(n) + 1j * rng.standard_normal(n)
-        rhs.real[:40], rhs.imag[40:80] = rng.choice(special, 40), rng.choice(special, 40)
-        sr = rng.standard_normal(n) * 10.0 ** rng.integers(-6, 9, n)
-        sr[80:100] = rng.choice(special, 20)
-        si = rng.standard_normal(n) if complex_symbol else np.where(rng.random(n) < 0.5,
-                                                                    0.0, -0.0)
-        sigma = sr + 1j * si
-        a0, m = 11.0 / 6.0, -1.25e-3
-        u, g = np.empty(n, complex), np.empty(n, complex)
-        divide(rhs, sigma, a0, m, u, g)
-        for j in range(n):
-            try:
-                v = complex(rhs[j]) / (complex(sigma[j]) * m + a0)
-            except ZeroDivisionError:
-                continue
-            w = complex(sigma[j]) * v
-            for got, want in ((u[j], v), (g[j], w)):
-                for a, b in ((got.real, want.real), (got.imag, want.imag)):
-                    assert (np.isnan(a) and np.isnan(b)) or \
-                        np.float64(a).tobytes() == np.float64(b).tobytes(), (j, got, want)
+s, m = 2, 10                       # imex_solve's ODE components: complex / real (numba's)
+IMEX_SOLVE.get()(np.ones(3 * s), np.ones((3 * s, m), complex), np.empty(m, complex), 0, s, 1.5,
+                 -1e-3, 2, np.arange(4.0), np.array([-1.0 + 0j]), 0, 1, False)
+divide = IMEX_DIVIDE.get()
+rng = np.random.default_rng(7)
+special = np.array([0.0, -0.0, np.inf, -np.inf, 1e-310, -1e-310, 1e300, -1e300, 1.0])
+n, a0, dtc = 400, 11.0 / 6.0, -1.25e-3
+for complex_symbol in (False, True):
+    rhs = rng.standard_normal(n) + 1j * rng.standard_normal(n)
+    rhs.real[:40], rhs.imag[40:80] = rng.choice(special, 40), rng.choice(special, 40)
+    sr = rng.standard_normal(n) * 10.0 ** rng.integers(-6, 9, n)
+    sr[80:100] = rng.choice(special, 20)
+    si = rng.standard_normal(n) if complex_symbol else np.where(rng.random(n) < 0.5, 0.0, -0.0)
+    sigma = sr + 1j * si
+    u, g = np.empty(n, complex), np.empty(n, complex)
+    divide(rhs, sigma, a0, dtc, u, g)
+    for j in range(n):
+        try:
+            v = complex(rhs[j]) / (complex(sigma[j]) * dtc + a0)
+        except ZeroDivisionError:
+            continue
+        for got, want in ((u[j], v), (g[j], complex(sigma[j]) * v)):
+            for a, b in ((got.real, want.real), (got.imag, want.imag)):
+                assert (np.isnan(a) and np.isnan(b)) or \\
+                    np.float64(a).tobytes() == np.float64(b).tobytes(), (j, got, want)
+print("same bits")
+"""
+
+
+@needs_numba
+def test_the_compiled_division_is_pythons_complex_division_bitwise(tmp_path):
+    """imex_divide gives the bits of Python's complex arithmetic (CPython's, which numba's
+    follows) for u = rhs / (sigma m + a0) and g = sigma u, for real symbols (its short path)
+    and complex ones, with signed zeros, infinities, huge and tiny entries among them; also
+    compiled where imex_solve, whose flags allow contraction, divided complex numbers first
+    (numba's own complex quotient is compiled once per process with the flags of the first
+    kernel that needs it: with it, a contracted multiply-add moved the last bit)."""
+    proc = subprocess.run([sys.executable, "-c", _DIVISION], capture_output=True, text=True,
+                          env=dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path)), timeout=600)
+    assert proc.returncode == 0 and proc.stdout.strip() == "same bits", proc.stderr
 
 
 def test_several_rods_and_numpy_rods_take_the_general_step(monkeypatch):

@@ -135,22 +135,37 @@ def imex_rhs(row, hist, rhs, a0, probe):
 def imex_divide(rhs, sigma, a0, m_dtc0, uq, gq):
     """u = rhs / (a0 - dt c0 sigma) and g = sigma u for a general symbol array (compiled).
 
-    Where the denominator d is real (a real symbol: the rod's), the quotient is CPython's
-    complex division (numba's) written out for d.imag = 0: its ratio d.imag / d.real is a
-    signed zero, two of its three divisions remain and its branches go: the same bits
-    (4.7 -> 3.2 us for the rod's 781 components)."""
+    CPython's complex arithmetic (numba's own), written out in real arithmetic: numba compiles
+    its complex product and quotient once per process, as internal functions that keep the
+    fastmath flags of the kernel that first needed them (their cache key has none, numba
+    0.68), so that a kernel using them would take contracted multiply-adds, other bits, after
+    :func:`imex_solve` (contraction on) had divided a complex number in the same process.
+    Where the denominator d is real (a real symbol: the rod's), the ratio d.imag / d.real of
+    CPython's quotient is a signed zero, not a division: 4.7 -> 3.5 us for the rod's 781
+    components."""
     for j in range(rhs.shape[0]):
-        s = sigma[j]
-        d = s * m_dtc0 + a0
-        br, bi = d.real, d.imag
-        if bi == 0.0 and br != 0.0:
+        sr, si = sigma[j].real, sigma[j].imag
+        br = (sr * m_dtc0 - si * 0.0) + a0              # d = sigma m_dtc0 + a0, complex
+        bi = (sr * 0.0 + si * m_dtc0) + 0.0
+        zr, zi = rhs[j].real, rhs[j].imag
+        if bi == 0.0 and br != 0.0:                    # a real d (a NaN one gives NaNs)
             ratio = math.copysign(0.0, bi) * math.copysign(1.0, br)    # = bi / br
-            z = rhs[j]                                     # br + bi ratio = br below
-            v = complex((z.real + z.imag * ratio) / br, (z.imag - z.real * ratio) / br)
-        else:
-            v = rhs[j] / d
-        uq[j] = v
-        gq[j] = s * v
+            denom = br + bi * ratio
+            vr, vi = (zr + zi * ratio) / denom, (zi - zr * ratio) / denom
+        elif abs(br) >= abs(bi):
+            if br == 0.0:
+                raise ZeroDivisionError("complex division by zero")
+            ratio = bi / br
+            denom = br + bi * ratio
+            vr, vi = (zr + zi * ratio) / denom, (zi - zr * ratio) / denom
+        elif abs(bi) >= abs(br):
+            ratio = br / bi
+            denom = br * ratio + bi
+            vr, vi = (zr * ratio + zi) / denom, (zi * ratio - zr) / denom
+        else:                                           # a NaN in d
+            vr = vi = math.nan
+        uq[j] = complex(vr, vi)
+        gq[j] = complex(sr * vr - si * vi, sr * vi + si * vr)
 
 
 #: the implicit step of a problem without a covariant symbol, in two compiled calls around
