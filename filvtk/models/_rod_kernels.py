@@ -167,10 +167,10 @@ def _stiff(ks, shift, a, c_wbar, eta1, nyq4, out):
         out[n // 2] = nyq4
 
 
-def _symbol(u, iw0, ps, ks, turn_twist, A, C, e1, nyq4, sigma):
-    """Rod.symbol: the psi block of sigma (from ps on) at the <omega> of u (:func:`_stiff`),
-    in place."""
-    wbar = u[iw0].real / ks.shape[0]
+def _symbol(u, iw0, ps, ks, turn_twist, A, C, e1, nyq4, sigma, a0):
+    """Rod.symbol: the psi block of sigma (from ps on) at the <omega> of u / a0 (:func:`_stiff`;
+    a0 = 1, or a multistep step's probe rhs / a0), in place."""
+    wbar = u[iw0].real / a0 / ks.shape[0]
     _stiff(ks, wbar - turn_twist, A, C * wbar, e1, nyq4, sigma[ps:ps + ks.shape[0]])
 
 
@@ -317,9 +317,7 @@ def _step_front(solve, rhs, a0, m_dtc0, uq, gq, sigma, iw0, ks, e1, nyq4, ps, om
     the state uq alone (rhs, gq untouched): the rod's ``explicit`` takes the same compiled
     code as its step, one specialization of it and of :func:`_back` for both."""
     if solve:
-        n = ks.shape[0]
-        wbar = (rhs[iw0] / a0).real / n    # <omega> of the probe rhs / a0, as _symbol reads it
-        _stiff(ks, wbar - turn_twist, A, C * wbar, e1, nyq4, sigma[ps:ps + n])
+        _symbol(rhs, iw0, ps, ks, turn_twist, A, C, e1, nyq4, sigma, a0)
         _divide(rhs, sigma, a0, m_dtc0, uq, gq)
     return _front(uq, ps, om, sl, m_omega, iks, inyq, turn_twist, A, C, cb, rb, points, scale,
                   fr, x0, phases, constant, inv_k, X, frames)
@@ -367,7 +365,7 @@ _TAIL = Kernel(_tail, calls={"_velocities": _VELOCITIES, "_spins": _SPINS,
 _FRONT = Kernel(_front, calls={"_head": _HEAD, "_frame_from_moments": FRAME_FROM_MOMENTS})
 _BACK = Kernel(_back, calls={"_force_terms": _FORCE_TERMS, "_tail": _TAIL, "_stiff": _STIFF,
                              "_rates": _RATES})
-_STEP_FRONT = Kernel(_step_front, calls={"_stiff": _STIFF, "_divide": IMEX_DIVIDE,
+_STEP_FRONT = Kernel(_step_front, calls={"_symbol": _SYMBOL, "_divide": IMEX_DIVIDE,
                                          "_front": _FRONT})
 
 
@@ -391,6 +389,7 @@ class RodKernels(PlanOwner):
         self._factors = _one_frame_factors(rod.grid.n, 4)
         self._nyq4 = -(rod.A / rod.eta1) * rod._k_nyq**4       # the symbol's Nyquist entry
         self._none = (np.empty((0, 3)), np.empty((0, 3, 3)))      # the force and frames of none
+        self._no_moments = np.empty((0, 1, rod.grid.n), dtype=complex)   # a head without points
         vars(self).update(self._fresh())
 
     def _fresh(self) -> dict:
@@ -482,7 +481,7 @@ class RodKernels(PlanOwner):
         """Rod.symbol into ``sigma`` (the rod's layout; its psi block only), one compiled call."""
         rod = self.rod
         self.symbol_k(u, rod._iw0, rod._ps.start, rod._ks, rod._turn_twist, rod.A, rod.C,
-                      rod.eta1, self._nyq4, sigma)
+                      rod.eta1, self._nyq4, sigma, 1.0)
 
     def sigma_psi(self, wbar: float) -> np.ndarray:
         """Rod._sigma_psi's symbol at <omega> = wbar (a new array)."""
@@ -499,9 +498,8 @@ class RodKernels(PlanOwner):
                 rod._inyq, rod._turn_twist, rod.A, rod.C, self._cb, self._rb)
 
     def head(self, u: np.ndarray) -> tuple:
-        no_moments = np.empty((0, 1, self.rod.grid.n), dtype=complex)
         return self._before + (self.head_k(*self._head_arguments(u), self._factors[0],
-                                           no_moments),) + self._after
+                                           self._no_moments),) + self._after
 
     def points(self, u: np.ndarray, head: tuple) -> tuple[np.ndarray, np.ndarray]:
         """Rod.points from the spectrum of psi that :meth:`head` left in the buffer."""
