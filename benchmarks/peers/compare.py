@@ -8,13 +8,15 @@ Runs (in filvtk's environment):
    step, set by the zig-zag shear mode), t = 0 .. 12; results are reused from ``--runs`` when
    present (``--rerun`` runs them again);
 2. filvtk: examples/clover.toml and plectoneme.toml through ``Simulation.frames()`` (no
-   output files), frames every 0.1.
+   output files), frames every 0.1: at the example's dt (1.25e-3) and, as PyElastica, at its
+   largest stable step (:data:`LARGEST_DT`: the largest dt = 0.1 / k that reaches t = 12 but
+   one, a notch of margin).
 
-Reported per case: wall and CPU seconds of the stepping per simulated time unit, the time to
-writhe 2 and 2.5, the final writhe, the largest change of Lk = Tw + Wr, the shape distance of
-the final centrelines after alignment (largest node distance, over all cyclic relabellings
-and proper rotations, Kabsch), and the ratios.  Writhe and twist of both codes' centrelines
-are also computed with the same polygon code (``topo.py``).
+Reported per case (filvtk at both steps): wall and CPU seconds of the stepping per simulated
+time unit, the time to writhe 2 and 2.5, the final writhe, the largest change of Lk = Tw + Wr,
+the shape distance of the final centrelines after alignment (largest node distance, over all
+cyclic relabellings and proper rotations, Kabsch), and the ratios.  Writhe and twist of both
+codes' centrelines are also computed with the same polygon code (``topo.py``).
 
     python benchmarks/peers/compare.py [--runs DIR] [--rerun] [--out DIR]
 
@@ -41,6 +43,10 @@ from topo import writhe_polygon  # noqa: E402
 
 EXAMPLES = {"clover": "localized", "plectoneme": "sine"}
 LAWS = ("ramp", "ring")
+#: filvtk's largest stable step of each example (SBDF3, N = 256), one notch of dt = 0.1 / k
+#: below the edge (measured: the clover reaches t = 12 at 0.1 / 49 and stops at 0.1 / 48, the
+#: plectoneme reaches it at 0.1 / 54 and stops at 0.1 / 53: docs/performance.md)
+LARGEST_DT = {"clover": 0.1 / 50, "plectoneme": 0.1 / 55}
 
 
 def pyelastica(example: str, law: str, runs: Path, rerun: bool, run: bool = True
@@ -61,14 +67,17 @@ def pyelastica(example: str, law: str, runs: Path, rerun: bool, run: bool = True
     return {"summary": summary, "t": frames["t"], "X": frames["X"], "writhe": frames["writhe"]}
 
 
-def filvtk_run(example: str) -> dict:
-    """Frames (t, X, writhe, link) and the stepping's wall and CPU seconds of one example."""
+def filvtk_run(example: str, dt: float | None = None) -> dict:
+    """Frames (t, X, writhe, link) and the stepping's wall and CPU seconds of one example (at
+    its own dt, or at ``dt``)."""
     from filvtk import load_scene
     from filvtk.simulation import Simulation
 
+    overrides = {} if dt is None else {"time.dt": dt}
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        sim = Simulation(load_scene(ROOT / "examples" / f"{example}.toml"), progress=False)
+        sim = Simulation(load_scene(ROOT / "examples" / f"{example}.toml", overrides),
+                         progress=False)
     t, X, wr, lk = [], [], [], []
     wall = cpu = 0.0
     w0, c0 = time.perf_counter(), time.process_time()
@@ -112,6 +121,18 @@ def aligned_distance(A: np.ndarray, B: np.ndarray) -> float:
     return best
 
 
+def summary(fv: dict) -> dict:
+    """The reported figures of one filvtk run (:func:`filvtk_run`)."""
+    units = fv["steps"] * fv["dt"]
+    return {"dt": fv["dt"], "steps": fv["steps"], "wall_s_per_time_unit": fv["wall"] / units,
+            "cpu_s_per_time_unit": fv["cpu"] / units,
+            "t_writhe_2": crossing(fv["t"], fv["writhe"], 2.0),
+            "t_writhe_2_5": crossing(fv["t"], fv["writhe"], 2.5),
+            "writhe_final": float(fv["writhe"][-1]),
+            "polygon_writhe_final": writhe_polygon(fv["X"][-1]),
+            "max_link_change": float(np.max(np.abs(fv["link"] - fv["link"][0])))}
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--runs", default="out/bench/peers", help="PyElastica results")
@@ -124,16 +145,10 @@ def main(argv: list[str] | None = None) -> int:
     runs.mkdir(parents=True, exist_ok=True)
     report = {}
     for example in EXAMPLES:
-        fv = filvtk_run(example)
-        units = fv["steps"] * fv["dt"]
-        ours = {"dt": fv["dt"], "steps": fv["steps"], "wall_s_per_time_unit": fv["wall"] / units,
-                "cpu_s_per_time_unit": fv["cpu"] / units,
-                "t_writhe_2": crossing(fv["t"], fv["writhe"], 2.0),
-                "t_writhe_2_5": crossing(fv["t"], fv["writhe"], 2.5),
-                "writhe_final": float(fv["writhe"][-1]),
-                "polygon_writhe_final": writhe_polygon(fv["X"][-1]),
-                "max_link_change": float(np.max(np.abs(fv["link"] - fv["link"][0])))}
-        entry = {"filvtk": ours}
+        fv, fl = filvtk_run(example), filvtk_run(example, LARGEST_DT[example])
+        ours, largest = summary(fv), summary(fl)
+        largest["shape_distance_to_example_dt"] = aligned_distance(fv["X"][-1], fl["X"][-1])
+        entry = {"filvtk": ours, "filvtk_largest_dt": largest}
         for law in LAWS:
             pe = pyelastica(example, law, runs, args.rerun, not args.no_run)
             if pe is None:
@@ -149,7 +164,13 @@ def main(argv: list[str] | None = None) -> int:
                 "shape_distance_to_filvtk": aligned_distance(fv["X"][-1], pe["X"][-1]),
                 "cpu_ratio_to_filvtk": s["cpu_s_per_time_unit"] / ours["cpu_s_per_time_unit"],
                 "wall_ratio_to_filvtk": s["s_per_time_unit"] / ours["wall_s_per_time_unit"],
-                "steps_ratio_to_filvtk": s["steps"] / fv["steps"]}
+                "steps_ratio_to_filvtk": s["steps"] / fv["steps"],
+                "shape_distance_to_filvtk_largest_dt": aligned_distance(fl["X"][-1], pe["X"][-1]),
+                "cpu_ratio_to_filvtk_largest_dt":
+                    s["cpu_s_per_time_unit"] / largest["cpu_s_per_time_unit"],
+                "wall_ratio_to_filvtk_largest_dt":
+                    s["s_per_time_unit"] / largest["wall_s_per_time_unit"],
+                "steps_ratio_to_filvtk_largest_dt": s["steps"] / fl["steps"]}
         report[example] = entry
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
