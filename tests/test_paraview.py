@@ -17,6 +17,7 @@ import json
 import os
 import re
 import shutil
+import signal
 import subprocess
 import sys
 import time
@@ -108,10 +109,19 @@ def _wait_for_clients(display: str, timeout: float = 30.0) -> None:
     xlib.XCloseDisplay(handle)
 
 
+#: VTK's abort when it cannot create its X window (vtkXOpenGLRenderWindow::CreateAWindow):
+#: seen once in CI on a loaded machine, on the module's own Xvfb, and never again on a rerun
+WINDOW_ABORT = "CreateAWindow"
+
+
 def run_paraview(cmd: list[str], env: dict | None = None, timeout: float = 300):
-    """Run a ParaView command line; it must exit 0 (no crash)."""
-    proc = subprocess.run(cmd, env=pv_env() if env is None else env, capture_output=True,
-                          text=True, timeout=timeout)
+    """Run a ParaView command line; it must exit 0 (no crash).  An abort in VTK's X window
+    creation (:data:`WINDOW_ABORT`, not filvtk's code) is run once more, and only that."""
+    for attempt in range(2):
+        proc = subprocess.run(cmd, env=pv_env() if env is None else env, capture_output=True,
+                              text=True, timeout=timeout)
+        if attempt or proc.returncode != -signal.SIGABRT or WINDOW_ABORT not in proc.stderr:
+            break
     assert proc.returncode == 0, f"{cmd} exited {proc.returncode}:\n{proc.stderr[-3000:]}"
     return proc
 
