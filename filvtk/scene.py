@@ -213,8 +213,10 @@ def _only_for(owners: list[str], model: str) -> str:
     return f"is for model {who} only (model is {model!r})"
 
 
-def _time(cls, raw: dict, ctx: Ctx) -> dict:
+def _time(cls, raw: object, ctx: Ctx) -> dict:
     schema = {**COMMON["time"], **cls.time_keys}
+    if not isinstance(raw, dict):
+        ctx.fail("time", raw, "must be a table")
     for k in raw:
         if k not in schema and _owners("time_keys", k):
             ctx.fail(f"time.{k}", raw[k], _only_for(_owners("time_keys", k), cls.name))

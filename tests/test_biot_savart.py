@@ -53,7 +53,7 @@ def brute_force(targets, X, delta):
     return np.einsum("ij,ijc->ic", g, np.cross(Xa[None], r)) / (4 * np.pi)
 
 
-@pytest.mark.parametrize("delta", [0.01, 0.05])
+@pytest.mark.parametrize("delta", [0.01, 0.05, 1e-10, 1e-30, 1e-100])
 @pytest.mark.parametrize("n", [16, 128])
 def test_circle_moves_at_the_exact_rosenhead_moore_ring_speed(n, delta):
     radius = 1.7
@@ -66,7 +66,7 @@ def test_circle_moves_at_the_exact_rosenhead_moore_ring_speed(n, delta):
         * np.log(8 * radius / delta)
 
 
-@pytest.mark.parametrize("delta", [0.01, 0.05])
+@pytest.mark.parametrize("delta", [0.01, 0.05, 1e-10, 1e-20])
 def test_thin_ring_runs_at_the_thin_core_speed(delta):
     """The model with biot_savart: a ring of radius R translates at
     (Gamma / 4 pi R)(ln(8R/delta) - 1) (within 1%) and keeps its radius."""
@@ -135,6 +135,23 @@ def test_rosenhead_moore_dispersion_limits():
     x = np.array([1e-4, 1e-3])
     assert np.allclose(rm_dispersion(x), np.log(2 / x) - np.euler_gamma - 0.5, atol=1e-5)
     assert np.isclose(rm_dispersion(50.0), -2 / 50.0**2, rtol=1e-12)
+    # far below the grid (k delta down to 1e-200): the series, not 2/x^2 - 2/x^2 cancelling
+    x = np.array([1e-6, 1e-10, 1e-30, 1e-200])
+    assert np.allclose(rm_dispersion(x), np.log(2 / x) - np.euler_gamma - 0.5, rtol=1e-12)
+    # the series meets the Bessel functions where it takes over (x = 1e-3): within 1e-9
+    below, above = rm_dispersion(np.array([1e-3 * (1 - 1e-12), 1e-3]))
+    assert abs(below - above) < 1e-9
+
+
+def test_a_core_too_thin_for_double_precision_is_a_scene_error():
+    from filvtk.errors import SceneError
+    scene = {"model": "vortex", "grid": {"points": 32}, "time": {"dt": 0.02, "end": 0.1},
+             "filament": [{"shape": "circle", "radius": 1.0, "circulation": 1.0}],
+             "effects": {"interaction": "biot_savart"}, "physics": {"core_size": 1e-200},
+             "output": {"every": 0.1}}
+    with pytest.raises(SceneError, match="core_size >= 6.28e-30") as err:
+        Simulation(scene_from_dict(scene), progress=False)
+    assert err.value.key == "physics.core_size"
 
 
 def helix_pair(n, radius):

@@ -176,6 +176,8 @@ BAD = [  # (scene dict, dotted key, words that must be in the message)
     ({"model": "kirchhoff", "physics": {"drag": 3}}, "physics.drag", ["3", "table"]),
     ({"model": "kirchhoff", "physics": {"twisting": 0}}, "physics.twisting", ["0", "> 0"]),
     ({"physics": 3}, "physics", ["3", "table"]),
+    ({"time": 5}, "time", ["5", "table"]),
+    ({"time": [{"dt": 0.1}]}, "time", ["table"]),
     ({"output": {"formats": ["pvd", "vtu"]}}, "output.formats", ["'vtu'", "'vtkhdf'"]),
     ({"output": {"formats": []}}, "output.formats", ["non-empty"]),
     ({"output": {"tube": {"sides": 2}}}, "output.tube.sides", ["2", ">= 3"]),

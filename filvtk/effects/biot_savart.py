@@ -73,6 +73,7 @@ from functools import lru_cache
 import numpy as np
 
 from .. import jit
+from ..errors import SceneError
 from ..parts import Contribution, Effect
 from ..shapes import common_period
 from ..spectral import Grid
@@ -84,16 +85,22 @@ __all__ = ["BiotSavart", "rm_circle_integral", "rm_dispersion", "ring_speed",
 FOUR_PI = 4.0 * np.pi
 TWO_PI = 2.0 * np.pi
 _BLOCK_ENTRIES = 1 << 16        # entries of one (targets x sources) block (cache-sized)
+#: the thinnest core, relative to the filament's length (ln(L / delta) <= 69); the sums are
+#: checked to 1e-100 (tests/test_biot_savart.py), and fail near 1e-140 (|r|^2 expanded)
+THINNEST_CORE = 1e-30
 
 
 # --- one-dimensional formulas --------------------------------------------------------------------
 def rm_circle_integral(length: float, delta: float) -> float:
     """I(L, delta) = int_{-L/2}^{L/2} m(sigma) dsigma for the circle model m (module doc)."""
-    from scipy.special import ellipe, ellipk  # here: scipy.special costs 0.4 s to import
+    from scipy.special import ellipe, ellipk, ellipkm1  # scipy.special: 0.4 s to import
 
     a = length / np.pi
-    m = a * a / (a * a + delta * delta)
-    return float(a * (ellipk(m) - ellipe(m)) / np.sqrt(a * a + delta * delta))
+    d2 = a * a + delta * delta
+    m = a * a / d2
+    # near m = 1, K from 1 - m itself: m rounds to 1 (K = inf) once delta < 1e-8 a
+    k = ellipk(m) if m < 1.0 - 1e-6 else ellipkm1(delta * delta / d2)
+    return float(a * (k - ellipe(m)) / np.sqrt(d2))
 
 
 def circle_model_sum(length: float, delta: float, n: int) -> float:
@@ -104,13 +111,26 @@ def circle_model_sum(length: float, delta: float, n: int) -> float:
     return float((length / n) * np.sum(c2 / (2.0 * d2 * np.sqrt(d2))))
 
 
+#: below this x = k delta, :func:`rm_dispersion` is its series: (2/x) K1(x) and 2/x^2 cancel,
+#: losing about 4e-16 / x^2 (4e-10 here), while the series' first neglected term is ~1e-12
+RM_SERIES_BELOW = 1e-3
+
+
 def rm_dispersion(x):
     """c(x) = (2/x) K1(x) + 2 K0(x) - 2/x^2, x = k delta: a straight Rosenhead-Moore filament's
-    wave of wavenumber k rotates at (Gamma/4pi) c(k delta) k^2 (LIA with (Gamma/4pi) c)."""
+    wave of wavenumber k rotates at (Gamma/4pi) c(k delta) k^2 (LIA with (Gamma/4pi) c).
+
+    Below :data:`RM_SERIES_BELOW` the series of K0 and K1 (Abramowitz & Stegun 9.6.11, 9.6.13):
+    c = -(l + 1/2) + x^2 (11/32 - 3 l / 8) + O(x^4 ln x), l = ln(x/2) + gamma, which stays
+    accurate for a core far thinner than the grid (delta = 1e-200 included)."""
     from scipy.special import k0, k1
 
     x = np.asarray(x, dtype=float)
-    return 2.0 / x * k1(x) + 2.0 * k0(x) - 2.0 / (x * x)
+    with np.errstate(all="ignore"):                # the discarded branch may overflow
+        direct = 2.0 / x * k1(x) + 2.0 * k0(x) - 2.0 / (x * x)
+        log = np.log(x / 2.0) + np.euler_gamma
+        series = -(log + 0.5) + x * x * (11.0 / 32.0 - 0.375 * log)
+    return np.where(x < RM_SERIES_BELOW, series, direct)
 
 
 def local_log(length: float, delta: float, n: int) -> float:
@@ -306,6 +326,13 @@ class BiotSavart(Effect):
     @classmethod
     def build(cls, params, context) -> BiotSavart:
         scene, curves = context.scene, context.curves
+        thinnest = THINNEST_CORE * min(c.length for c in curves)
+        if not scene.physics.core_size >= thinnest:
+            raise SceneError(f"a core thinner than {THINNEST_CORE:g} of the filament's length "
+                             "is out of double precision's range for the Biot-Savart sum (the "
+                             "velocity grows only like ln(L / core_size)); allowed: core_size "
+                             f">= {thinnest:.3g}", scene.path, "physics.core_size",
+                             scene.physics.core_size)
         return cls([f.properties.circulation for f in scene.filaments], scene.physics.core_size,
                    context.points, [c.length for c in curves],
                    shift=common_period(curves, scene.path, cls.name))
