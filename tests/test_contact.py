@@ -253,3 +253,28 @@ def test_a_twisted_ring_settles_at_the_same_writhe_at_every_n_with_radius():
     assert fine["writhe"] == pytest.approx(coarse["writhe"], abs=2e-3)
     assert fine["energy"] == pytest.approx(coarse["energy"], rel=1e-4)
     assert fine["min_separation"] == pytest.approx(coarse["min_separation"], abs=2e-3)
+
+
+@pytest.mark.parametrize(("contact", "message"), [
+    ({"exclude": 32}, "fewer than grid.points / 2 = 32"),
+    ({"radius": 10.0}, "with radius 10: 407 grid points"),
+])
+def test_an_exclusion_of_the_whole_ring_is_a_scene_error(contact, message):
+    """With one rod, exclude >= N/2 leaves no pair: contact would silently do nothing."""
+    from filvtk.errors import SceneError
+    from filvtk.scene import scene_from_dict
+    from filvtk.simulation import Simulation
+
+    def scene(table):
+        return scene_from_dict({
+            "model": "kirchhoff", "grid": {"points": 64},
+            "time": {"dt": 0.005, "end": 0.01, "scheme": "sbdf3"},
+            "filament": [{"shape": "circle", "radius": 1.0,
+                          "twist": {"total": 2.0, "profile": "uniform"}}],
+            "physics": {"drag": {"translational": 10.0, "rotational": 10.0}},
+            "effects": {"contact": table}, "output": {"every": 0.005}})
+
+    with pytest.raises(SceneError, match=message) as err:
+        Simulation(scene(contact), progress=False)
+    assert err.value.key == "effects.contact.exclude"
+    Simulation(scene({"exclude": 31}), progress=False)        # one pair apart is enough

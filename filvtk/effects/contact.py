@@ -33,7 +33,7 @@ import math
 import numpy as np
 
 from .._pair_search import CELL_PAIRS
-from ..errors import UnstableRun
+from ..errors import SceneError, UnstableRun
 from ..jit import Kernel
 from ..parts import Contribution, Effect
 from ..schema import Key, positive
@@ -210,7 +210,16 @@ class ContactForce(Effect):
     @classmethod
     def build(cls, params, context) -> ContactForce:
         lengths = [c.length for c in context.curves]
-        return cls(params, context.points, lengths[0] if len(lengths) == 1 else lengths)
+        effect = cls(params, context.points, lengths[0] if len(lengths) == 1 else lengths)
+        if effect.rods == 1 and effect.exclude >= context.points // 2:
+            derived = "" if params.get("radius") is None else \
+                f" (with radius {params.radius:g}: {effect.exclude} grid points; lower it or " \
+                "the radius)"
+            raise SceneError(f"excludes every pair of the ring{derived}, so contact would never "
+                             f"act; allowed: fewer than grid.points / 2 = {context.points // 2} "
+                             "grid points", context.scene.path, "effects.contact.exclude",
+                             params.exclude)
+        return effect
 
     def contribute(self, t, geometry) -> ContactResult:
         if self.rods == 1:
