@@ -162,8 +162,11 @@ def cmd_validate(args) -> int:
 
     scene = _load(args)
     validate(scene)
+    last = scene.end if scene.adaptive else scene.steps * scene.dt
+    end = f"{last:g}" if abs(last - scene.end) <= 1e-9 * scene.end else \
+        f"{last:g} (time.end = {scene.end:g} rounded up to whole steps)"
     print(f"{args.scene}: ok ({scene.model}, {len(scene.filaments)} filament(s), "
-          f"N = {scene.points}, dt = {scene.dt:g}, t to {scene.end:g}, {scene.scheme})")
+          f"N = {scene.points}, dt = {scene.dt:g}, t to {end}, {scene.scheme})")
     return 0
 
 

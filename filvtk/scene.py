@@ -81,7 +81,8 @@ COMMON: dict = {
                       "step; the rod's splitting is set up for it", low=0.0, strict=True),
         "dt_initial": Key(None, "time.dt = \"auto\" only (default 1e-2 dt_max): the first "
                           "steps (the start-up)", low=0.0, strict=True),
-        "end": positive(1.0, "simulated end time"),
+        "end": positive(1.0, "simulated end time (a fixed time.dt runs whole steps: to the "
+                        "first step at or after it)"),
         "scheme": Key(None, "default: the model's (sbdf4; cnlf for vortex; rk4 for the "
                       "cartesian formulation); with time.dt = \"auto\" one of sbdf1..sbdf4 "
                       "(default: the model's if it is one, else sbdf2)", "choice",
@@ -153,6 +154,12 @@ class Scene:
     def adaptive(self) -> bool:
         """Whether the steps are chosen by the error control (``time.dt = "auto"``)."""
         return self.time.get("dt") == AUTO
+
+    @property
+    def steps(self) -> int | None:
+        """The fixed steps to ``time.end``: whole steps, to the first at or after it (None for
+        ``time.dt = "auto"``, which ends on time.end)."""
+        return None if self.adaptive else max(1, math.ceil(self.end / self.dt - 1e-9))
 
     def to_toml(self) -> str:
         """The resolved scene as TOML text that :func:`load_scene` reads back equal."""
@@ -414,6 +421,9 @@ def _build(raw: dict, ctx: Ctx, path: str | None, base: Path | None) -> Scene:
         time.update(rest)
     else:
         _check_multiple(ctx, "time.dt", time["dt"], "output.every", out["every"], big=False)
+        if time["end"] < time["dt"] * (1.0 - RELTOL):
+            ctx.fail("time.end", time["end"], f"is shorter than one step; allowed: time.end >= "
+                     f"time.dt = {time['dt']:g}")
     _check_multiple(ctx, "output.checkpoint_every", out["checkpoint_every"], "output.every",
                     out["every"], big=True)
     specs, fdata = [], []

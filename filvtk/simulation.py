@@ -155,7 +155,7 @@ class Simulation:
             self.steps_per_frame = None
         else:
             self.steps_per_frame = max(1, round(scene.output.every / scene.dt))
-            self.total_steps = max(1, math.ceil(scene.end / scene.dt - 1e-9))
+            self.total_steps = scene.steps
             if self.total_steps > MAX_STEPS:
                 raise SceneError(f"time.end / time.dt = {scene.end / scene.dt:.3g} steps, "
                                  f"more than the {MAX_STEPS:.0e} a run may take; increase "

@@ -56,7 +56,21 @@ BAD = [
     ("toml syntax", SHORT.replace("points = 64", "points = = 64"), ["line"]),
     ("missing curve file", SHORT.replace('shape = "thesis_curve"',
                                          'shape = "file"\npath = "nope.vtp"'), ["nope.vtp"]),
+    ("time not a table", "time = 5\n" + SHORT.replace("[time]\ndt = 0.002\nend = 0.2\n", ""),
+     ["time = 5", "table"]),
+    ("end within a step", SHORT.replace("end = 0.2", "end = 0.001"),
+     ["time.end = 0.001", "time.dt = 0.002"]),
 ]
+
+
+def test_validate_says_where_whole_steps_end(tmp_path):
+    """A time.end between two steps runs to the step after it, and validate says so."""
+    res = filvtk("validate", write_scene(tmp_path / "s.toml",
+                                         SHORT.replace("end = 0.2", "end = 0.0105")))
+    assert res.returncode == 0, res.stderr
+    assert "t to 0.012 (time.end = 0.0105 rounded up to whole steps)" in res.stdout
+    res = filvtk("validate", write_scene(tmp_path / "s.toml", SHORT))
+    assert "t to 0.2, sbdf4)" in res.stdout
 
 
 @pytest.mark.parametrize("what,text,words", BAD, ids=[b[0] for b in BAD])

@@ -177,6 +177,8 @@ BAD = [  # (scene dict, dotted key, words that must be in the message)
     ({"model": "kirchhoff", "physics": {"twisting": 0}}, "physics.twisting", ["0", "> 0"]),
     ({"physics": 3}, "physics", ["3", "table"]),
     ({"time": 5}, "time", ["5", "table"]),
+    ({"time": {"dt": 0.01, "end": 0.001}}, "time.end", ["0.001", "shorter than one step",
+                                                         "time.dt = 0.01"]),
     ({"time": [{"dt": 0.1}]}, "time", ["table"]),
     ({"output": {"formats": ["pvd", "vtu"]}}, "output.formats", ["'vtu'", "'vtkhdf'"]),
     ({"output": {"formats": []}}, "output.formats", ["non-empty"]),
