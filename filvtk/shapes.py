@@ -201,8 +201,8 @@ def closed_polyline(points: np.ndarray) -> np.ndarray:
     """The vertices of a closed polyline, without a repeated closing point.
 
     Raises ValueError (saying what is wrong) on non-finite coordinates or coordinates beyond
-    :data:`MAX_COORDINATE`, fewer than 4 distinct points (all points equal, say), or
-    consecutive repeated points.
+    :data:`MAX_COORDINATE`, fewer than 4 distinct points (all points equal, say),
+    consecutive repeated points, or points all on one line.
     """
     P = np.asarray(points, dtype=float)
     if P.ndim != 2 or P.shape[1] != 3 or not len(P) or not np.all(np.isfinite(P)):
@@ -228,6 +228,10 @@ def closed_polyline(points: np.ndarray) -> np.ndarray:
     distinct = len(np.unique(P, axis=0))
     if distinct < 4:
         raise ValueError(f"a closed curve needs at least 4 distinct points, got {distinct}")
+    spread = np.linalg.svd(P - P.mean(axis=0), compute_uv=False)
+    if spread[1] <= 1e-9 * spread[0]:
+        raise ValueError("all its points lie on one straight line: a closed curve through them "
+                         "folds back on itself; give points that span a plane")
     return P
 
 

@@ -292,6 +292,22 @@ def test_reconstruct_rejects_unknown_order():
         reconstruct(TWO_PI, np.ones(16, complex), 0.0, np.eye(3), np.zeros(3), order=5)
 
 
+def test_horners_rule_gives_the_products_points(monkeypatch):
+    """Beyond DENSE_ENTRIES the series go by Horner's rule: the same resampled curve (a
+    spline-like curve of slowly decaying spectrum, M = 8192) to round-off."""
+    import filvtk.curve as curve
+
+    m, n = 8192, 1024
+    a = 2 * np.pi * np.arange(m) / m
+    r = 2 + 0.3 * np.cos(3 * a) + 0.05 * np.abs(np.sin(a)) ** 3       # a C^2 kink at a = 0, pi
+    X = np.stack([r * np.cos(a), r * np.sin(a), 0.5 * np.sin(2 * a)], axis=1)
+    monkeypatch.setattr(curve, "DENSE_ENTRIES", 1 << 40)
+    dense, length = curve.resample_equal_arclength(X, n)
+    monkeypatch.setattr(curve, "DENSE_ENTRIES", 0)
+    horner, length_h = curve.resample_equal_arclength(X, n)
+    assert np.abs(horner - dense).max() < 1e-12 and abs(length_h - length) < 1e-13
+
+
 def test_the_resampler_evaluates_in_blocks_of_bounded_memory(monkeypatch):
     """The series evaluations go in blocks: far less memory than the (M/2, N) matrix, and the
     same points to round-off (the examples' single block: bit for bit)."""
@@ -303,6 +319,7 @@ def test_the_resampler_evaluates_in_blocks_of_bounded_memory(monkeypatch):
     a = 2 * np.pi * np.arange(m) / m
     X = np.stack([np.cos(a) * (2 + 0.3 * np.cos(3 * a)), np.sin(a) * (2 + 0.3 * np.cos(3 * a)),
                   0.5 * np.sin(2 * a)], axis=1)
+    monkeypatch.setattr(curve, "DENSE_ENTRIES", 1 << 40)           # the blocked products
     whole, length = curve.resample_equal_arclength(X, n)
     monkeypatch.setattr(curve, "EVALUATE_BLOCK_BYTES", 1 << 18)
     tracemalloc.start()
