@@ -14,11 +14,23 @@ class SceneError(ValueError):
                  value: object = None):
         self.file, self.key, self.value, self.message = file, key, value, message
         where = f"{file}: " if file else ""
-        what = f"{key} = {value!r}: " if key is not None else ""
+        what = "" if key is None else f"{key}: " if value is None else \
+            f"{key} = {_shown(value)}: "
         super().__init__(f"{where}{what}{message}")
 
     def __reduce__(self):                     # pickles with its parts (background writer)
         return (type(self), (self.message, self.file, self.key, self.value))
+
+
+def _shown(value: object) -> str:
+    """A value as the scene file spells it where Python's repr would not: a table as an inline
+    table ``{a = 1}``, a date or time as TOML's; anything else (numbers, 'strings', lists) as
+    its repr (a missing key's None is not shown at all)."""
+    if isinstance(value, dict):
+        return "{" + ", ".join(f"{k} = {_shown(v)}" for k, v in value.items()) + "}"
+    if hasattr(value, "isoformat"):                   # TOML's dates, times and date-times
+        return value.isoformat()
+    return repr(value)
 
 
 class UnstableRun(RuntimeError):

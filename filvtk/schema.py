@@ -301,11 +301,8 @@ def apply_overrides(raw: dict, overrides: dict[str, object], ctx: Ctx) -> None:
             if not isinstance(fils, list) or not fils:
                 ctx.fail(dotted, value, "the scene has no [[filament]] to set")
             targets, rest = fils, parts[1:]
-            if rest and rest[0].isdigit():
-                if int(rest[0]) >= len(fils):
-                    ctx.fail(dotted, value, f"filament index out of range: the scene has "
-                             f"{len(fils)} filament(s), 0..{len(fils) - 1}")
-                targets, rest = [fils[int(rest[0])]], rest[1:]
+            if rest and _INDEX.fullmatch(rest[0]):
+                targets, rest = [_item(fils, rest[0], "filament", dotted, value, ctx)], rest[1:]
         if not rest or not all(rest):
             ctx.fail(dotted, value, "not a key: use dotted names like time.dt or "
                      "filament.0.radius")
@@ -313,8 +310,28 @@ def apply_overrides(raw: dict, overrides: dict[str, object], ctx: Ctx) -> None:
             _set(table, rest, value, dotted, ctx)
 
 
+#: a list index in a dotted key (``filament.0.radius``, ``effects.obstacle.1.kind``)
+_INDEX = re.compile(r"[+-]?\d+")
+
+
+def _item(items: list, index: str, name: str, dotted: str, value: object, ctx: Ctx) -> object:
+    """``items[index]`` of the list of tables ``name``, or a one-line error."""
+    i = int(index)
+    if not 0 <= i < len(items):
+        ctx.fail(dotted, value, f"{name} index {i} out of range: the scene has {len(items)} "
+                 f"[[{name}]] table(s), 0..{len(items) - 1}")
+    return items[i]
+
+
 def _set(table: object, parts: list[str], value: object, dotted: str, ctx: Ctx) -> None:
-    for part in parts[:-1]:
+    for k, part in enumerate(parts[:-1]):
+        where = ".".join(parts[:k]) or "the scene"
+        if isinstance(table, list) and _INDEX.fullmatch(part):
+            table = _item(table, part, where, dotted, value, ctx)
+            continue
+        if _INDEX.fullmatch(part):
+            ctx.fail(dotted, value, f"{where} is not a list of tables ([[{where}]]): no "
+                     f"index {part} to set")
         if not isinstance(table, dict):
             break
         table = table.setdefault(part, {})

@@ -7,6 +7,7 @@ import math
 import sys
 
 import pytest
+from conftest import EXAMPLES
 
 from filvtk.effects.contact import ContactForce
 from filvtk.errors import SceneError
@@ -251,7 +252,9 @@ def test_every_error_names_file_key_and_value(data, key, words):
     err = error_of(scene, **data)
     message = str(err)
     assert err.key == key and err.file == "<dict>"
-    assert message.startswith(f"<dict>: {key} = ")
+    # the value, as the file spells it; a missing key has none to show
+    assert message.startswith(f"<dict>: {key}: missing" if err.value is None
+                              else f"<dict>: {key} = ")
     for word in words:
         assert word in message, (word, message)
 
@@ -293,6 +296,34 @@ def test_parse_overrides_takes_toml_values_or_bare_strings():
     err = error_of(parse_overrides, ["time.dt"])
     assert err.file == "--set" and "KEY=VALUE" in str(err)
     assert error_of(parse_overrides, ["time..dt=1"]).file == "--set"
+
+
+def test_values_are_shown_as_the_scene_file_spells_them(tmp_path):
+    path = write(tmp_path, 'foo = {bar = 1}\n[time]\nend = 1979-05-27\n'
+                           '[[filament]]\nshape = "circle"\n')
+    assert "foo = {bar = 1}: unknown key" in str(error_of(load_scene, path))
+    path = write(tmp_path, '[time]\nend = 1979-05-27\n[[filament]]\nshape = "circle"\n')
+    assert "time.end = 1979-05-27: must be a number" in str(error_of(load_scene, path))
+
+
+@pytest.mark.parametrize("key, words", [
+    ("filament.-1.radius", ["filament index -1 out of range", "0..1"]),
+    ("filament.2.radius", ["filament index 2 out of range", "0..1"]),
+    ("effects.obstacle.0.kind", ["effects.obstacle is not a list of tables", "no index 0"]),
+])
+def test_an_override_of_an_item_that_is_not_there(tmp_path, key, words):
+    path = write(tmp_path, 'model = "vortex"\n[time]\ndt = 0.01\n'
+                           '[[filament]]\nshape = "circle"\n[[filament]]\nshape = "circle"\n')
+    message = str(error_of(load_scene, path, overrides={key: 2.0}))
+    assert message.startswith(f"{path}: {key} = 2.0: ")
+    for word in words:
+        assert word in message, (word, message)
+
+
+def test_an_override_reaches_the_item_of_a_list_of_tables():
+    scene = load_scene(EXAMPLES / "ring_on_wall.toml",
+                       overrides={"effects.obstacle.0.stiffness": 50.0})
+    assert scene.effects["obstacle"][0].stiffness == 50.0
 
 
 def test_overrides_reach_every_level(tmp_path):
