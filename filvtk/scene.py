@@ -473,7 +473,7 @@ def _read_text(p: Path, ctx: Ctx) -> str:
                      "cannot read the scene file: not a regular file")
         if p.stat().st_size > MAX_SCENE_BYTES:
             ctx.fail(None, None, f"not a scene file: larger than {MAX_SCENE_BYTES >> 10} kB")
-        return p.read_text(encoding="utf-8")
+        return p.read_text(encoding="utf-8-sig")          # a BOM is allowed
     except UnicodeDecodeError:
         ctx.fail(None, None, "not a text file (UTF-8 TOML expected)")
     except OSError as err:

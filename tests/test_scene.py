@@ -267,6 +267,12 @@ def test_did_you_mean_message_in_a_file(tmp_path):
                                "'kirchhoff'; did you mean 'bending'?")
 
 
+def test_a_scene_file_may_start_with_a_byte_order_mark(tmp_path):
+    path = tmp_path / "bom.toml"
+    path.write_bytes(b'\xef\xbb\xbfname = "bom"\n[[filament]]\nshape = "circle"\n')
+    assert load_scene(path).name == "bom"
+
+
 def test_unreadable_scene_files(tmp_path):
     assert "no such scene file" in str(error_of(load_scene, tmp_path / "gone.toml"))
     assert "cannot read" in str(error_of(load_scene, tmp_path))

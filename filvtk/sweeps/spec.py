@@ -138,7 +138,7 @@ def _flatten(table: dict, prefix: str = "") -> dict:
 
 def _read(path: Path) -> dict:
     try:
-        text = path.read_text(encoding="utf-8")
+        text = path.read_text(encoding="utf-8-sig")
     except FileNotFoundError:
         _fail(path, None, None, "no such sweep file")
     except (OSError, UnicodeDecodeError) as err:
