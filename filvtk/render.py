@@ -127,11 +127,14 @@ class SeriesStats:
 _STATS_CACHE: dict[tuple, SeriesStats] = {}
 
 
-def _files(data: RunData, tube: bool) -> list[Path]:
+def _series_key(data: RunData, tube: bool) -> tuple:
+    """What the caches of a series are keyed on: its folder, its number of frames and its last
+    frame's modification time."""
     files = data.tube_files if tube else data.centerline_files
-    if not files:
-        data.load_frame(0, tube=tube)             # raises the reader's one-line SceneError
-    return files
+    if not files or not files[-1].is_file():
+        data.load_frame(-1, tube=tube)            # raises the reader's one-line SceneError
+    last = files[-1]
+    return str(last.parent), len(files), last.stat().st_mtime_ns
 
 
 def series_stats(data: RunData, tube: bool = True) -> SeriesStats:
@@ -140,11 +143,10 @@ def series_stats(data: RunData, tube: bool = True) -> SeriesStats:
     Raises
     ------
     SceneError
-        when the folder has no such series or no frame.
+        when the folder has no such series or no frame, or a frame's file is missing or
+        damaged.
     """
-    files = _files(data, tube)
-    last = files[-1]
-    key = (str(last.parent), len(files), last.stat().st_mtime_ns)
+    key = _series_key(data, tube)
     if key not in _STATS_CACHE:
         _STATS_CACHE[key] = _compute_stats(data, tube)
     return _STATS_CACHE[key]
@@ -179,8 +181,7 @@ _VALUES_CACHE: dict[tuple, np.ndarray] = {}
 def series_values(data: RunData, field: str, tube: bool = True) -> np.ndarray:
     """Every finite value of ``field`` over every frame (for percentile colour ranges; cached
     per file list)."""
-    files = _files(data, tube)
-    key = (str(files[-1].parent), len(files), files[-1].stat().st_mtime_ns, field)
+    key = (*_series_key(data, tube), field)
     if key not in _VALUES_CACHE:
         parts = [field_values(data.load_frame(i, tube=tube), field)
                  for i in range(data.n_frames)]
@@ -227,13 +228,15 @@ class SeriesView:
     Raises
     ------
     SceneError
-        when the folder has no frames, or no such field (the message lists the available ones).
+        when the folder has no frames, no such field (the message lists the available ones),
+        or a frame's file is missing or damaged.
     """
 
     def __init__(self, data: RunData, field: str = DEFAULT_FIELD, tube: bool = True,
                  size: tuple[int, int] = (1280, 720), plotter: pv.Plotter | None = None,
                  look: Look | None = None):
-        _first_frame(data, field, tube)          # bad input fails before a window is made
+        _first_frame(data, field, tube)          # bad input fails before a window is made,
+        series_stats(data, tube)                 # and so does a missing or damaged frame
         self.look = look or Look()
         self.plotter = plotter or pv.Plotter(off_screen=True, window_size=list(size))
         self.plotter.ren_win.SetMultiSamples(0)   # MSAA costs 10x on llvmpipe (Mesa)

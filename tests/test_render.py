@@ -8,11 +8,15 @@ circle's picture must shrink like R(t) (plus the tube's radius).
 from __future__ import annotations
 
 import math
+import shutil
+import subprocess
+import sys
 
 import imageio.v2 as imageio
 import numpy as np
 import pytest
 from conftest import EXAMPLES, need
+from faults import temp_files
 
 import filvtk
 from filvtk.cli import main
@@ -180,6 +184,48 @@ def test_bad_size_is_refused(size):
 def test_not_an_output_folder(tmp_path, capsys):
     assert main(["render", str(tmp_path), "--quiet"]) == 2
     assert "not a filvtk output folder" in capsys.readouterr().err
+
+
+# --------------------------------------------------------------------------- bad inputs, run
+#                                                                             as the command
+def render_error(*args, named: list, folders: list) -> str:
+    """``python -m filvtk render ARGS --quiet`` in a subprocess fails as a user error should:
+    exit 2, one line on stderr (no traceback, no VTK or ffmpeg log) naming each of ``named``,
+    and no temporary file left in ``folders``; the line."""
+    res = subprocess.run([sys.executable, "-m", "filvtk", "render", *map(str, args), "--quiet"],
+                         capture_output=True, text=True, timeout=300)
+    lines = res.stderr.strip().splitlines()
+    assert res.returncode == 2 and len(lines) == 1 and "Traceback" not in res.stderr, lines
+    assert all(str(n) in lines[0] for n in named), lines[0]
+    for folder in folders:
+        assert not temp_files(folder), temp_files(folder)
+    return lines[0]
+
+
+@pytest.fixture
+def run_copy(circle_run, tmp_path):
+    """A copy of the circle's output folder, to damage."""
+    return shutil.copytree(circle_run, tmp_path / "run")
+
+
+@pytest.mark.parametrize("series", ["tube", "centerline"])
+@pytest.mark.parametrize("frame", [1, 30])
+@pytest.mark.parametrize("damage", ["missing", "damaged"])
+def test_a_missing_or_damaged_frame_file_is_named(run_copy, tmp_path, series, frame, damage):
+    """A frame file deleted, or not VTK XML: one line naming it, VTK's errors silenced."""
+    need("egl")
+    path = run_copy / series / f"{series}_{frame:06d}.vtp"
+    if damage == "missing":
+        path.unlink()
+    else:
+        path.write_text("garbage\n")
+    options = ["--centerline"] if series == "centerline" else []
+    render_error(run_copy, "--movie", tmp_path / "m.mp4", *options, named=[
+        f"{path}: {damage} frame file", f"re-run the scene into {run_copy} with --overwrite"],
+        folders=[tmp_path])
+    assert not (tmp_path / "m.mp4").exists()
+
+
 
 
 # --------------------------------------------------------------------------- the look

@@ -61,7 +61,8 @@ class RunData:
         Raises
         ------
         SceneError
-            when the folder has no ``.vtp`` series (a run without format "pvd").
+            when the folder has no ``.vtp`` series (a run without format "pvd"), or the
+            frame's file is missing or damaged (the error names it).
         IndexError
             when there is no frame ``i``.
         """
@@ -72,7 +73,27 @@ class RunData:
                              "output.formats?)", file=str(self.path))
         if not -len(files) <= i < len(files):
             raise IndexError(f"frame {i} out of range: {self.path} holds {len(files)} frames")
-        return pv.read(files[i])
+        return _read_frame(files[i], self.path)
+
+
+def _read_frame(path: Path, folder: Path) -> pv.PolyData:
+    """The ``.vtp`` of a frame; a one-line SceneError naming it when it is missing or damaged
+    (VTK's own messages about a damaged file silenced: ours says it)."""
+    from vtkmodules.vtkCommonCore import vtkObject
+
+    again = f"re-run the scene into {folder} with --overwrite"
+    if not path.is_file():
+        raise SceneError(f"missing frame file: {again}", file=str(path))
+    shown = vtkObject.GetGlobalWarningDisplay()
+    vtkObject.GlobalWarningDisplayOff()
+    try:
+        mesh = pv.read(path)
+    finally:
+        vtkObject.SetGlobalWarningDisplay(shown)
+    if not mesh.n_points:
+        raise SceneError(f"damaged frame file (VTK reads no points from it): {again}",
+                         file=str(path))
+    return mesh
 
 
 def _series(folder: Path, name: str) -> tuple[np.ndarray, list[Path]]:
