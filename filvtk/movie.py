@@ -2,13 +2,15 @@
 
 :func:`render_movie` shows every frame in a :class:`~filvtk.render.SeriesView` and writes the
 pictures into an h264 mp4 (imageio-ffmpeg's own ffmpeg) or an animated GIF (Pillow), chosen by
-the movie's suffix (anything else is refused), and every K-th one as a PNG still.
+the movie's suffix (anything else is refused), and every K-th one as a PNG still.  The folders
+of the movie and the stills are checked before the first frame is rendered.
 """
 
 from __future__ import annotations
 
 import os
 import sys
+import tempfile
 import time as _time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -72,6 +74,30 @@ def check_movie_path(path: str | os.PathLike) -> Path:
         raise SceneError("the movie must be an .mp4 (h264) or a .gif file", key="--movie",
                          value=str(path))
     return path
+
+
+def _check_folder(path: Path, what: str, **where) -> None:
+    """Before any frame is rendered: make the folder of ``path`` (when missing), and create and
+    delete a temporary file there, as the atomic write will.
+
+    Raises
+    ------
+    SceneError
+        ``cannot write the <what>`` with ``where`` (its file, or key and value) and the reason:
+        a file where a folder must be, or the operating system's error.
+    """
+    folder = path.parent
+    existing = next(p for p in (folder, *folder.parents) if p.exists())
+    if not existing.is_dir():
+        raise SceneError(f"cannot write the {what}: {existing} is a file, not a folder",
+                         **where)
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        with tempfile.NamedTemporaryFile(dir=folder, prefix=f".{path.name}.", suffix=".tmp"):
+            pass
+    except OSError as err:
+        raise SceneError(f"cannot write the {what} in {folder} ({err.strerror or err})",
+                         **where) from None
 
 
 class _MovieWriter:
@@ -153,9 +179,12 @@ def render_movie(run_dir: str | os.PathLike | RunData, movie: str | os.PathLike 
     view = SeriesView(data, field, tube=tube, size=size, look=look)
     stills_dir = data.path / "stills"
     result = RenderResult(out)
-    bar, callback = _progress(progress, data.n_frames, out)
+    bar = callback = None
     try:
-        out.parent.mkdir(parents=True, exist_ok=True)
+        _check_folder(out, "movie", key="--movie", value=str(out))
+        if png_every:
+            _check_folder(stills_dir / view.name, "stills", key="--png-every", value=png_every)
+        bar, callback = _progress(progress, data.n_frames, out)
         with atomic_path(out) as tmp:
             kind = _GifWriter if out.suffix.lower() == ".gif" else _MovieWriter
             writer = kind(tmp, size, fps)
@@ -199,12 +228,16 @@ def _progress(progress, total: int, out: Path):
 
 
 def _write_still(folder: Path, name: str, index: int, image: np.ndarray) -> Path:
+    """``folder/<name>_NNNNNN.png`` (the folder checked before, by :func:`_check_folder`)."""
     import imageio.v2 as imageio
 
     from .output.atomic import atomic_path
 
-    folder.mkdir(parents=True, exist_ok=True)
     path = folder / f"{name}_{index:06d}.png"
-    with atomic_path(path) as tmp:
-        imageio.imwrite(tmp, image, format="PNG")
+    try:
+        with atomic_path(path) as tmp:
+            imageio.imwrite(tmp, image, format="PNG")
+    except OSError as err:
+        raise SceneError(f"cannot write the still ({err.strerror or err})", file=str(path)
+                         ) from None
     return path

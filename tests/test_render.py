@@ -208,6 +208,36 @@ def run_copy(circle_run, tmp_path):
     return shutil.copytree(circle_run, tmp_path / "run")
 
 
+@pytest.mark.parametrize("movie, why", [
+    ("/proc/m.gif", "in /proc (No such file or directory)"),
+    ("/proc/m.mp4", "in /proc (No such file or directory)"),
+    ("/sys/m.mp4", "in /sys (Permission denied)"),
+])
+def test_a_movie_folder_that_cannot_be_written_is_one_line(circle_run, movie, why):
+    """Checked before any frame is rendered; no imageio writer left to complain when it is
+    collected, no ffmpeg log."""
+    need("egl")
+    render_error(circle_run, "--movie", movie, named=[f"--movie = '{movie}'",
+                                                      f"cannot write the movie {why}"],
+                 folders=[circle_run])
+
+
+def test_a_file_in_the_way_of_a_folder_is_named(run_copy, tmp_path):
+    """A file where the movie's folder (or a folder above it) must be; DIR/stills a file."""
+    need("egl")
+    (tmp_path / "afile").write_text("")
+    for movie in (tmp_path / "afile" / "m.mp4", tmp_path / "afile" / "sub" / "m.gif"):
+        render_error(run_copy, "--movie", movie, named=[
+            f"--movie = '{movie}'", f"{tmp_path / 'afile'} is a file, not a folder"],
+            folders=[tmp_path])
+    shutil.rmtree(run_copy / "stills", ignore_errors=True)     # another test's stills
+    (run_copy / "stills").write_text("")
+    render_error(run_copy, "--movie", tmp_path / "m.mp4", "--png-every", "1", named=[
+        "--png-every = 1", f"{run_copy / 'stills'} is a file, not a folder"],
+        folders=[tmp_path, run_copy])
+    assert not (tmp_path / "m.mp4").exists()
+
+
 @pytest.mark.parametrize("series", ["tube", "centerline"])
 @pytest.mark.parametrize("frame", [1, 30])
 @pytest.mark.parametrize("damage", ["missing", "damaged"])
