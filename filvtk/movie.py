@@ -3,16 +3,20 @@
 :func:`render_movie` shows every frame in a :class:`~filvtk.render.SeriesView` and writes the
 pictures into an h264 mp4 (imageio-ffmpeg's own ffmpeg) or an animated GIF (Pillow), chosen by
 the movie's suffix (anything else is refused), and every K-th one as a PNG still.  The folders
-of the movie and the stills are checked before the first frame is rendered.
+of the movie and the stills are checked before the first frame is rendered; a movie that
+cannot be written is a one-line SceneError (ffmpeg's own messages never reach the terminal).
 """
 
 from __future__ import annotations
 
 import os
+import re
+import subprocess
 import sys
 import tempfile
 import time as _time
 from collections.abc import Callable
+from contextlib import suppress
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -26,6 +30,7 @@ from .render import DEFAULT_FIELD, SeriesView, default_movie_path
 __all__ = ["RenderResult", "MOVIE_SUFFIXES", "parse_size", "check_movie_path", "render_movie"]
 
 MOVIE_SUFFIXES = (".mp4", ".gif")
+CRF = 15            # h264 quality (0 lossless .. 51 worst; imageio-ffmpeg's quality 7 of 10)
 
 
 @dataclass
@@ -101,39 +106,79 @@ def _check_folder(path: Path, what: str, **where) -> None:
 
 
 class _MovieWriter:
-    """h264 mp4 through imageio-ffmpeg (its own ffmpeg binary): ``append(image)``, ``close()``."""
+    """h264 mp4 through imageio-ffmpeg's ffmpeg binary, fed raw RGB frames on its stdin:
+    ``append(image)`` each frame, then ``close()`` (``abort()`` to give up).  ffmpeg's messages
+    go to a temporary file, not to the terminal: a failure is an OSError with ffmpeg's reason."""
 
     def __init__(self, path: Path, size: tuple[int, int], fps: float):
+        from fractions import Fraction
+
         import imageio_ffmpeg
 
-        self._gen = imageio_ffmpeg.write_frames(
-            str(path), size, fps=fps, codec="libx264", quality=7, pix_fmt_out="yuv420p",
-            macro_block_size=2, ffmpeg_log_level="error",
-            output_params=["-f", "mp4", "-movflags", "+faststart", "-preset", "veryfast"])
-        self._gen.send(None)
+        self._log = tempfile.TemporaryFile()
+        self._ffmpeg = subprocess.Popen(
+            [imageio_ffmpeg.get_ffmpeg_exe(), "-v", "error", "-y", "-f", "rawvideo",
+             "-pix_fmt", "rgb24", "-s", f"{size[0]}x{size[1]}",
+             "-r", str(Fraction(fps).limit_denominator()), "-i", "-", "-an",
+             "-vcodec", "libx264", "-crf", str(CRF), "-pix_fmt", "yuv420p",
+             "-preset", "veryfast", "-movflags", "+faststart", "-f", "mp4", str(path)],
+            stdin=subprocess.PIPE, stdout=subprocess.DEVNULL, stderr=self._log,
+            start_new_session=True)      # Ctrl-C interrupts the render, which stops ffmpeg
 
     def append(self, image: np.ndarray) -> None:
-        self._gen.send(np.ascontiguousarray(image))
+        try:
+            self._ffmpeg.stdin.write(np.ascontiguousarray(image).data)
+        except BrokenPipeError:                   # ffmpeg stopped: say why
+            raise self._error() from None
 
     def close(self) -> None:
-        self._gen.close()
+        with suppress(BrokenPipeError):
+            self._ffmpeg.stdin.close()
+        if self._ffmpeg.wait():                   # e.g. a full disk at the end: no movie
+            raise self._error()
+        self._log.close()
+
+    def abort(self) -> None:
+        self._ffmpeg.kill()
+        self._ffmpeg.wait()
+        with suppress(OSError):
+            self._ffmpeg.stdin.close()
+        self._log.close()
+
+    def _error(self) -> OSError:
+        """ffmpeg's last message line (its ``[muxer @ 0x...]`` prefix cut) as an OSError, once
+        it has stopped."""
+        self._ffmpeg.wait()
+        self._log.seek(0)
+        lines = [line.strip() for line in self._log.read().decode(errors="replace").splitlines()
+                 if line.strip()]
+        self._log.close()
+        last = re.sub(r"^\[[^]]*\]\s*", "", lines[-1]) if lines else \
+            f"ffmpeg failed (exit code {self._ffmpeg.returncode})"
+        return OSError(None, last)
 
 
 class _GifWriter:
-    """An animated GIF (looping) through imageio's Pillow plugin, one palette per frame; GIF
-    counts time in hundredths of a second, so the frame time is 1/fps rounded to those."""
+    """An animated GIF (looping) through Pillow, one palette per frame, written at ``close()``;
+    GIF counts time in hundredths of a second, so the frame time is 1/fps rounded to those.
+    (Not imageio's GIF writer: it tries a failed write again when it is garbage collected, and
+    reports it on stderr.)"""
 
     def __init__(self, path: Path, size: tuple[int, int], fps: float):
-        import imageio.v2 as imageio
-
-        self._writer = imageio.get_writer(path, format="GIF", mode="I", loop=0,
-                                          duration=1000.0 / fps)
+        self._path, self._duration, self._frames = path, 1000.0 / fps, []
 
     def append(self, image: np.ndarray) -> None:
-        self._writer.append_data(np.ascontiguousarray(image))
+        from PIL import Image
+
+        self._frames.append(Image.fromarray(np.ascontiguousarray(image)))
 
     def close(self) -> None:
-        self._writer.close()
+        first, *rest = self._frames
+        first.save(self._path, format="GIF", save_all=True, append_images=rest, loop=0,
+                   duration=self._duration)
+
+    def abort(self) -> None:
+        self._frames.clear()
 
 
 def render_movie(run_dir: str | os.PathLike | RunData, movie: str | os.PathLike | None = None,
@@ -200,8 +245,10 @@ def render_movie(run_dir: str | os.PathLike | RunData, movie: str | os.PathLike 
                         bar.update(1)
                     if callback is not None:
                         callback(i + 1, data.n_frames)
-            finally:
-                writer.close()
+            except BaseException:
+                writer.abort()
+                raise
+            writer.close()
     except OSError as err:
         raise SceneError(f"cannot write the movie ({err.strerror or err})", key="--movie",
                          value=str(out)) from err

@@ -16,7 +16,7 @@ import imageio.v2 as imageio
 import numpy as np
 import pytest
 from conftest import EXAMPLES, need
-from faults import temp_files
+from faults import SmallDisk, temp_files
 
 import filvtk
 from filvtk.cli import main
@@ -256,6 +256,21 @@ def test_a_missing_or_damaged_frame_file_is_named(run_copy, tmp_path, series, fr
     assert not (tmp_path / "m.mp4").exists()
 
 
+@pytest.mark.parametrize("suffix", [".mp4", ".gif"])
+def test_a_full_disk_is_one_line_and_leaves_no_movie(circle_run, tmp_path, suffix):
+    """The disk fills while the movie is written: ffmpeg's failure (which it says only on its
+    stderr, at the end) is the error, not a truncated movie; the GIF's writer does not report
+    its failure again when it is collected."""
+    need("egl")
+    disk = SmallDisk(tmp_path / "disk", "16k")
+    try:
+        movie = disk.path / f"m{suffix}"
+        render_error(circle_run, "--movie", movie, "--size", "640x480", named=[
+            f"--movie = '{movie}'", "cannot write the movie (", "No space left on device"],
+            folders=[disk.path])
+        assert not list(disk.path.iterdir())
+    finally:
+        disk.unmount()
 
 
 # --------------------------------------------------------------------------- the look
