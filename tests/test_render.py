@@ -8,11 +8,15 @@ circle's picture must shrink like R(t) (plus the tube's radius).
 from __future__ import annotations
 
 import math
+import shutil
+import subprocess
+import sys
 
 import imageio.v2 as imageio
 import numpy as np
 import pytest
 from conftest import EXAMPLES, need
+from faults import SmallDisk, temp_files
 
 import filvtk
 from filvtk.cli import main
@@ -180,6 +184,93 @@ def test_bad_size_is_refused(size):
 def test_not_an_output_folder(tmp_path, capsys):
     assert main(["render", str(tmp_path), "--quiet"]) == 2
     assert "not a filvtk output folder" in capsys.readouterr().err
+
+
+# --------------------------------------------------------------------------- bad inputs, run
+#                                                                             as the command
+def render_error(*args, named: list, folders: list) -> str:
+    """``python -m filvtk render ARGS --quiet`` in a subprocess fails as a user error should:
+    exit 2, one line on stderr (no traceback, no VTK or ffmpeg log) naming each of ``named``,
+    and no temporary file left in ``folders``; the line."""
+    res = subprocess.run([sys.executable, "-m", "filvtk", "render", *map(str, args), "--quiet"],
+                         capture_output=True, text=True, timeout=300)
+    lines = res.stderr.strip().splitlines()
+    assert res.returncode == 2 and len(lines) == 1 and "Traceback" not in res.stderr, lines
+    assert all(str(n) in lines[0] for n in named), lines[0]
+    for folder in folders:
+        assert not temp_files(folder), temp_files(folder)
+    return lines[0]
+
+
+@pytest.fixture
+def run_copy(circle_run, tmp_path):
+    """A copy of the circle's output folder, to damage."""
+    return shutil.copytree(circle_run, tmp_path / "run")
+
+
+@pytest.mark.parametrize("movie, why", [
+    ("/proc/m.gif", "in /proc (No such file or directory)"),
+    ("/proc/m.mp4", "in /proc (No such file or directory)"),
+    ("/sys/m.mp4", "in /sys (Permission denied)"),
+])
+def test_a_movie_folder_that_cannot_be_written_is_one_line(circle_run, movie, why):
+    """Checked before any frame is rendered; no imageio writer left to complain when it is
+    collected, no ffmpeg log."""
+    need("egl")
+    render_error(circle_run, "--movie", movie, named=[f"--movie = '{movie}'",
+                                                      f"cannot write the movie {why}"],
+                 folders=[circle_run])
+
+
+def test_a_file_in_the_way_of_a_folder_is_named(run_copy, tmp_path):
+    """A file where the movie's folder (or a folder above it) must be; DIR/stills a file."""
+    need("egl")
+    (tmp_path / "afile").write_text("")
+    for movie in (tmp_path / "afile" / "m.mp4", tmp_path / "afile" / "sub" / "m.gif"):
+        render_error(run_copy, "--movie", movie, named=[
+            f"--movie = '{movie}'", f"{tmp_path / 'afile'} is a file, not a folder"],
+            folders=[tmp_path])
+    shutil.rmtree(run_copy / "stills", ignore_errors=True)     # another test's stills
+    (run_copy / "stills").write_text("")
+    render_error(run_copy, "--movie", tmp_path / "m.mp4", "--png-every", "1", named=[
+        "--png-every = 1", f"{run_copy / 'stills'} is a file, not a folder"],
+        folders=[tmp_path, run_copy])
+    assert not (tmp_path / "m.mp4").exists()
+
+
+@pytest.mark.parametrize("series", ["tube", "centerline"])
+@pytest.mark.parametrize("frame", [1, 30])
+@pytest.mark.parametrize("damage", ["missing", "damaged"])
+def test_a_missing_or_damaged_frame_file_is_named(run_copy, tmp_path, series, frame, damage):
+    """A frame file deleted, or not VTK XML: one line naming it, VTK's errors silenced."""
+    need("egl")
+    path = run_copy / series / f"{series}_{frame:06d}.vtp"
+    if damage == "missing":
+        path.unlink()
+    else:
+        path.write_text("garbage\n")
+    options = ["--centerline"] if series == "centerline" else []
+    render_error(run_copy, "--movie", tmp_path / "m.mp4", *options, named=[
+        f"{path}: {damage} frame file", f"re-run the scene into {run_copy} with --overwrite"],
+        folders=[tmp_path])
+    assert not (tmp_path / "m.mp4").exists()
+
+
+@pytest.mark.parametrize("suffix", [".mp4", ".gif"])
+def test_a_full_disk_is_one_line_and_leaves_no_movie(circle_run, tmp_path, suffix):
+    """The disk fills while the movie is written: ffmpeg's failure (which it says only on its
+    stderr, at the end) is the error, not a truncated movie; the GIF's writer does not report
+    its failure again when it is collected."""
+    need("egl")
+    disk = SmallDisk(tmp_path / "disk", "16k")
+    try:
+        movie = disk.path / f"m{suffix}"
+        render_error(circle_run, "--movie", movie, "--size", "640x480", named=[
+            f"--movie = '{movie}'", "cannot write the movie (", "No space left on device"],
+            folders=[disk.path])
+        assert not list(disk.path.iterdir())
+    finally:
+        disk.unmount()
 
 
 # --------------------------------------------------------------------------- the look
