@@ -170,7 +170,9 @@ class _GifWriter:
     def append(self, image: np.ndarray) -> None:
         from PIL import Image
 
-        self._frames.append(Image.fromarray(np.ascontiguousarray(image)))
+        # its palette now, as Pillow's save would make it: a byte a pixel kept, not three
+        self._frames.append(Image.fromarray(np.ascontiguousarray(image)).convert(
+            "P", palette=Image.Palette.ADAPTIVE))
 
     def close(self) -> None:
         first, *rest = self._frames
