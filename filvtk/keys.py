@@ -35,8 +35,11 @@ when the scene lists it under `[effects]` (an `[effects.NAME]` table, or a selec
 
 """ + "".join(textwrap.fill(kind, 98, initial_indent="- ", subsequent_indent="  ") + "\n"
               for kind in CURVE_FORMATS) + """
-A file that holds no closed curve (empty, without line cells, fewer than 4 distinct points,
-coordinates that are not finite or larger than 1e100) is refused with one line naming it.
+A polyline is taken as closed: one whose cells do not come back to its first point (an open
+curve) is closed by the chord from its last point to its first, as a point list is, and the
+periodic spline then rounds the two corners. A file that holds no closed curve (empty, without
+line cells, fewer than 4 distinct points, points all on one line, coordinates that are not
+finite or larger than 1e100) is refused with one line naming it.
 
 """
 

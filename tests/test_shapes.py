@@ -211,6 +211,16 @@ def test_vtp_polyline_file_loads_like_the_points(tmp_path):
     assert c.length == pytest.approx(4 * 2.0 * ellipe(1 - 0.25), rel=1e-4)
 
 
+def test_an_open_polyline_closes_from_its_last_point_to_its_first(tmp_path):
+    """As documented (scenes.md, "Curve files"): the same curve as the cell that repeats its
+    first id, and as the same points listed in a scene."""
+    P = polygon(24) * [2.0, 1.0, 1.0]
+    write_vtp(tmp_path / "open.vtp", [P], closed=False)
+    write_vtp(tmp_path / "closed.vtp", [P])
+    opened, closed = file_curve(tmp_path, "open.vtp"), file_curve(tmp_path, "closed.vtp")
+    assert np.array_equal(opened.X, closed.X) and opened.closed
+
+
 def test_second_polyline_and_out_of_range(tmp_path):
     write_vtp(tmp_path / "two.vtp", [polygon(16), polygon(20, radius=3.0)], closed=False)
     c = file_curve(tmp_path, "two.vtp", polyline=1)
