@@ -291,6 +291,14 @@ def _port(text: str) -> int:
     return port
 
 
+def _folder(text: str) -> str:
+    """An --out folder: any path but the empty one (which would silently mean the default)."""
+    if not text.strip():
+        raise argparse.ArgumentTypeError("an empty path: give a folder, or leave --out out for "
+                                         "the default out/<name>")
+    return text
+
+
 class _Parser(argparse.ArgumentParser):
     """argparse with the one-line errors of the other bad inputs (exit 2, no usage block)."""
 
@@ -315,7 +323,8 @@ def build_parser() -> argparse.ArgumentParser:
                        description="Run SCENE.toml; write centerline/tube .pvd series, state.h5, "
                                    "diagnostics and checkpoints to --out (default out/NAME).")
     p.add_argument("scene", metavar="SCENE.toml")
-    p.add_argument("--out", metavar="DIR", help="output folder (default: out/<scene name>)")
+    p.add_argument("--out", metavar="DIR", type=_folder,
+                   help="output folder (default: out/<scene name>)")
     p.add_argument("--set", metavar="KEY=VALUE", action="append",
                    help="override a scene key, VALUE in TOML syntax (e.g. time.dt=0.01); "
                         "repeatable")
@@ -339,7 +348,8 @@ def build_parser() -> argparse.ArgumentParser:
                     "(--scheduler). Every point is validated first. Writes DIR/sweep.toml, "
                     "DIR/sweep.csv and, for two parameters, DIR/phase.png.")
     p.add_argument("sweep", metavar="SWEEP.toml")
-    p.add_argument("--out", metavar="DIR", help="sweep folder (default: out/<sweep name>)")
+    p.add_argument("--out", metavar="DIR", type=_folder,
+                   help="sweep folder (default: out/<sweep name>)")
     p.add_argument("--scheduler", metavar="ADDRESS",
                    help="tcp://HOST:PORT of a running Dask scheduler (default: start a local "
                         "cluster)")

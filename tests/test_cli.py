@@ -95,6 +95,14 @@ def test_bad_override_and_missing_scene(tmp_path):
     assert len(res.stderr.strip().splitlines()) == 1
 
 
+@pytest.mark.parametrize("command", ["run", "sweep"])
+def test_an_empty_out_is_refused_not_the_default(tmp_path, command):
+    res = filvtk(command, write_scene(tmp_path / "s.toml", SHORT), "--out", "", cwd=tmp_path)
+    lines = res.stderr.strip().splitlines()
+    assert res.returncode == 2 and len(lines) == 1, res.stderr
+    assert "--out: an empty path" in lines[0] and not (tmp_path / "out").exists()
+
+
 def test_unwritable_output_folder(tmp_path):
     scene = write_scene(tmp_path / "s.toml", SHORT)
     blocker = tmp_path / "file"
