@@ -266,7 +266,8 @@ class EventStream(Callback):
     "time", "step"}`` per frame; ``{"event": "end", "status", "exit_code", "message", ...}``
     last, written by :meth:`end` (the command line, which knows its exit code).  Numbers that
     are not finite are written as null.  A reader that goes away does not stop the run: the
-    stream then writes nothing more.
+    stream then writes nothing more (and a stream that cannot be written, a full disk say,
+    says so once on stderr).
 
     Parameters
     ----------
@@ -300,8 +301,12 @@ class EventStream(Callback):
         try:
             self.stream.write(json.dumps({"event": event, **clean}) + "\n")
             self.stream.flush()
-        except (BrokenPipeError, OSError, ValueError):     # the reader is gone
+        except (BrokenPipeError, ValueError):              # the reader is gone
             self.stream = None
+        except OSError as err:                             # e.g. a full disk: say it, once
+            self.stream = None
+            print(f"filvtk: warning: --events: cannot write the events "
+                  f"({err.strerror or err}); the run goes on without them", file=sys.stderr)
 
     def _where(self, p: Progress) -> dict:
         return {"step": p.step, "total": p.total, "time": p.time, "end": p.end}

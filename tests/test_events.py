@@ -312,6 +312,18 @@ def test_cli_events_of_a_whole_run_and_of_bad_input(tmp_path):
     assert "grid.points = 7" in end["message"] and end["message"] in res.stderr
 
 
+def test_events_that_cannot_be_written_are_said_once_and_the_run_goes_on(tmp_path):
+    """--events to a full device (/dev/full): one warning line, the run's folder complete."""
+    res = filvtk_cli("run", EXAMPLES / "clover.toml", "--out", tmp_path / "run", "--quiet",
+                     "--events", "/dev/full", *CLI_SET)
+    assert res.returncode == 0, res.stderr
+    assert res.stderr.strip().splitlines() == [
+        "filvtk: warning: --events: cannot write the events (No space left on device); the "
+        "run goes on without them"]
+    with h5py.File(tmp_path / "run" / "state.h5", "r") as h5:
+        assert len(h5["time"]) == 13
+
+
 def test_stop_request_on_signals_first_stops_second_interrupts():
     """The first signal only requests the stop; a second SIGINT raises KeyboardInterrupt; the
     handlers before are back afterwards; a second SIGTERM ends the process (in a child)."""
