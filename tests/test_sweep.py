@@ -338,6 +338,70 @@ def test_ctrl_c_stops_the_sweep_and_its_cluster_cleanly(tmp_path):
                  30, "the workers to end")
 
 
+# --- mistakes in the options and the folder: one line, exit 2, at once, nothing written ----------
+FLOW = """name = "flow"
+model = "curvature_flow"
+[grid]
+points = 32
+[time]
+dt = 0.01
+end = 0.1
+[[filament]]
+shape = "circle"
+radius = 1.0
+[output]
+every = 0.05
+"""
+
+
+def flow_sweep(folder: Path) -> Path:
+    """Two tiny curvature-flow points (a fraction of a second each)."""
+    (folder / "flow.toml").write_text(FLOW)
+    text = 'base = "flow.toml"\n[parameters]\n"filament.0.radius" = [1.0, 2.0]\n'
+    return sweep_file(folder, text, "flow_sweep.toml")
+
+
+def filvtk_cli(*args, timeout: float = 120):
+    """``filvtk ARGS`` in a subprocess: its result and its wall time."""
+    start = time.monotonic()
+    res = subprocess.run([*PY, "filvtk", *map(str, args)], capture_output=True, text=True,
+                         timeout=timeout, stdin=subprocess.DEVNULL)
+    return res, time.monotonic() - start
+
+
+def assert_one_line_exit_2(res, *words) -> None:
+    assert res.returncode == 2, res.stderr
+    assert "Traceback" not in res.stderr and res.stderr.count("\n") == 1, res.stderr
+    assert res.stderr.startswith("filvtk: error: ")
+    for word in words:
+        assert word in res.stderr
+
+
+@pytest.mark.parametrize("address", ["notanaddress", "tcp://127.0.0.1", "tcp://host:port",
+                                     "foo://127.0.0.1:8786", "inproc://scheduler",
+                                     "tcp://127.0.0.1:99999", ""])
+def test_a_malformed_scheduler_address_is_refused_at_once(tmp_path, address):
+    path = flow_sweep(tmp_path)
+    res, wall = filvtk_cli("sweep", path, "--out", tmp_path / "out", "--scheduler", address,
+                           "--quiet")
+    assert_one_line_exit_2(res, f"--scheduler = {address!r}", "allowed: tcp://HOST:PORT")
+    assert wall < 15 and not (tmp_path / "out").exists()
+
+
+def test_an_unreachable_scheduler_is_one_line_and_writes_nothing(tmp_path, capsys, monkeypatch,
+                                                                  distributed):
+    from filvtk.sweeps import engine
+
+    monkeypatch.setattr(engine, "CONNECT_TIMEOUT", 1.0)
+    out = tmp_path / "out"
+    assert main(["sweep", str(flow_sweep(tmp_path)), "--out", str(out), "--scheduler",
+                 "tcp://127.0.0.1:1", "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "Traceback" not in err
+    assert "--scheduler = 'tcp://127.0.0.1:1': cannot reach the Dask scheduler" in err
+    assert not out.exists()                   # a second try into the same --out needs no flag
+
+
 # --- the example sweeps' physics -----------------------------------------------------------------
 def variant(tmp_path: Path, name: str, parameters: dict, **overrides) -> Path:
     """examples/sweeps/NAME.toml's base and [set] (with ``overrides``) over other points (zip)."""

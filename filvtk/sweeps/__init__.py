@@ -138,11 +138,13 @@ def sweep(path: str | Path, out: str | Path | None = None, *, scheduler: str | N
     MissingDask
         dask.distributed is not installed.
     """
-    from .engine import Connecting, require_dask
+    from .engine import Connecting, check_scheduler, require_dask
     from .plot import plottable
     from .spec import load_sweep, validate
 
     require_dask()
+    if scheduler is not None:
+        check_scheduler(scheduler)                   # at once, not after connecting fails
     plan = load_sweep(path, overrides)
     out = Path(out if out is not None else Path("out") / plan.name).resolve()
     if (out / RESOLVED).exists() and not (resume or overwrite):
@@ -154,6 +156,8 @@ def sweep(path: str | Path, out: str | Path | None = None, *, scheduler: str | N
         hashes += validate(plan, plan.points[1:])
         if plottable(plan):                          # matplotlib, while the points run
             _Thread(_import_matplotlib)
+        if early is not None:                        # a cluster out of reach writes nothing
+            early.client()
         result = _run(plan, out, hashes, resume, overwrite, progress,
                       lambda: early or stack.enter_context(Connecting(scheduler, workers)))
         phase = _Thread(_phase, result.out, plan, result.rows)   # while the cluster closes

@@ -19,6 +19,7 @@ process group, stops them only through the cluster, never in the middle of a wri
 
 from __future__ import annotations
 
+import asyncio
 import contextlib
 import logging
 import os
@@ -31,14 +32,19 @@ import time
 from ..errors import SceneError
 from .point import PointTask, run_point
 
-__all__ = ["INSTALL", "MissingDask", "require_dask", "default_workers", "connect", "Connecting",
-           "execute"]
+__all__ = ["INSTALL", "MissingDask", "require_dask", "default_workers", "check_scheduler",
+           "connect", "Connecting", "execute"]
 
 #: what to install for ``filvtk sweep``
 INSTALL = "pip install 'filvtk[sweep]' (or: pip install 'dask[distributed]')"
 
 #: seconds to wait for a scheduler to answer, and for ``workers`` workers to connect to it
 CONNECT_TIMEOUT, WORKERS_TIMEOUT = 20.0, 120.0
+
+#: the addresses of a running scheduler: the schemes of distributed.comm that reach another
+#: process, with a host and a port (inproc:// is within one process, distributed has dropped
+#: ucx://; a plugin's scheme passes when its backend parses HOST:PORT)
+ADDRESSES = "tcp://HOST:PORT (HOST:PORT is tcp), tls://HOST:PORT, ws://HOST:PORT or wss://HOST:PORT"
 
 #: seconds between two looks at the scheduler for the progress bar's running count
 POLL = 0.25
@@ -81,6 +87,35 @@ def default_workers() -> int:
         return os.cpu_count() or 1
 
 
+def check_scheduler(address: str) -> str:
+    """``address`` when distributed parses it as a scheduler's (scheme, host, port), without
+    connecting; else a SceneError (``key="--scheduler"``) saying the forms allowed.
+
+    The parsing is distributed's own (``distributed.comm.get_address_host_port``: the scheme,
+    tcp when there is none, and its backend's ``HOST:PORT``); a malformed address would
+    otherwise fail only inside the client's connection attempts.  ``tls://`` also needs Dask's
+    TLS configuration (without it the client fails, and hangs 40 s closing).
+    """
+    require_dask()
+    import dask
+    from distributed import Security
+    from distributed.comm import get_address_host_port, parse_address
+
+    try:
+        port = get_address_host_port(address)[1]
+        if not 1 <= port <= 65535:
+            raise ValueError(f"port {port} is not 1 .. 65535")
+        if (parse_address(address)[0] == "tls"
+                and not dask.config.get("distributed.client.security-loader")
+                and Security().get_connection_args("client")["ssl_context"] is None):
+            raise ValueError("tls:// needs Dask's TLS configuration: distributed.comm.tls.ca-file, "
+                             "distributed.comm.tls.client.cert and .key")
+    except (ValueError, TypeError, OSError) as err:   # no port, an unknown scheme, ...
+        raise SceneError(f"not the address of a Dask scheduler ({err}); allowed: {ADDRESSES}",
+                         key="--scheduler", value=address) from None
+    return address
+
+
 @contextlib.contextmanager
 def _sigint_blocked():
     """Block SIGINT in this thread for the block (a Ctrl-C meanwhile arrives at its end).
@@ -116,8 +151,8 @@ def connect(scheduler: str | None = None, workers: int | None = None):
     Raises
     ------
     SceneError
-        ``key="--scheduler"`` when the scheduler cannot be reached or no worker comes,
-        ``key="--workers"`` for a number below 1.
+        ``key="--scheduler"`` when the address is malformed (:func:`check_scheduler`), the
+        scheduler cannot be reached or no worker comes, ``key="--workers"`` for a number below 1.
     """
     distributed = require_dask()
     import dask
@@ -125,15 +160,16 @@ def connect(scheduler: str | None = None, workers: int | None = None):
     if workers is not None and workers < 1:
         raise SceneError("must be at least 1", key="--workers", value=workers)
     cluster = client = None
-    if scheduler:
+    if scheduler is not None:
+        check_scheduler(scheduler)
         try:
             client = distributed.Client(scheduler, timeout=CONNECT_TIMEOUT, set_as_default=False)
-        except (OSError, TimeoutError) as err:
+        except (OSError, TimeoutError, asyncio.TimeoutError) as err:   # distinct before 3.11
             raise SceneError(f"cannot reach the Dask scheduler ({err})", key="--scheduler",
                              value=scheduler) from None
         try:
             client.wait_for_workers(workers or 1, timeout=WORKERS_TIMEOUT)
-        except (OSError, TimeoutError):
+        except (OSError, TimeoutError, asyncio.TimeoutError):
             client.close()
             raise SceneError(f"fewer than {workers or 1} worker(s) connected within "
                              f"{WORKERS_TIMEOUT:g} s", key="--scheduler", value=scheduler) from None
