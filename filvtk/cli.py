@@ -341,8 +341,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="tcp://HOST:PORT of a running Dask scheduler (default: start a local "
                         "cluster)")
     p.add_argument("--workers", type=int, metavar="N",
-                   help="local cluster: worker processes (default: one per core); with "
-                        "--scheduler: wait for N workers before starting (default: 1)")
+                   help="local cluster: worker processes (default: one per core; 1 .. 4 per "
+                        "core); with --scheduler: wait for N workers before starting (default: "
+                        "1); never more than the sweep's points")
     p.add_argument("--set", metavar="KEY=VALUE", action="append",
                    help="override a scene key for every point (e.g. time.end=4); repeatable")
     p.add_argument("--resume", action="store_true",

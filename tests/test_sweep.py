@@ -402,6 +402,37 @@ def test_an_unreachable_scheduler_is_one_line_and_writes_nothing(tmp_path, capsy
     assert not out.exists()                   # a second try into the same --out needs no flag
 
 
+def test_an_absurd_number_of_local_workers_is_refused_at_once(tmp_path):
+    res, wall = filvtk_cli("sweep", flow_sweep(tmp_path), "--out", tmp_path / "out",
+                           "--workers", 100000, "--quiet", timeout=60)
+    assert_one_line_exit_2(res, "--workers = 100000", "allowed 1 .. ")
+    assert wall < 15 and not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize("workers,cores,warned", [(None, 8, False), (6, 2, True)])
+def test_no_more_local_workers_start_than_there_are_points(tmp_path, monkeypatch, distributed,
+                                                           workers, cores, warned):
+    import warnings
+
+    from filvtk.sweeps import engine
+
+    started = []
+
+    def local_cluster(*args, n_workers, **kw):
+        started.append(n_workers)
+        return cluster_class(*args, n_workers=n_workers, **kw)
+    cluster_class = distributed.LocalCluster
+    monkeypatch.setattr(distributed, "LocalCluster", local_cluster)
+    monkeypatch.setattr(engine, "default_workers", lambda: cores)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        result = filvtk.sweep(flow_sweep(tmp_path), tmp_path / "out", workers=workers,
+                              progress=False)
+    assert result.counts["done"] == 2 and started == [2]
+    said = [str(w.message) for w in caught if "--workers" in str(w.message)]
+    assert said == (["--workers = 6: the sweep has 2 points: 2 workers started, one per point"]
+                    if warned else [])
+
 # --- the example sweeps' physics -----------------------------------------------------------------
 def variant(tmp_path: Path, name: str, parameters: dict, **overrides) -> Path:
     """examples/sweeps/NAME.toml's base and [set] (with ``overrides``) over other points (zip)."""

@@ -118,8 +118,9 @@ def sweep(path: str | Path, out: str | Path | None = None, *, scheduler: str | N
     path : the sweep file (see :mod:`filvtk.sweeps.spec`)
     out : the sweep folder (default: ``out/<name>``)
     scheduler : ``tcp://HOST:PORT`` of a running Dask scheduler; None: a local cluster
-    workers : local cluster: worker processes (default: one per core); with ``scheduler``:
-        how many workers to wait for (default 1)
+    workers : local cluster: worker processes (default: one per core; at most
+        :data:`.engine.WORKERS_PER_CORE` per core); with ``scheduler``: how many workers to wait
+        for (default 1); either way no more than the points (:func:`.engine.worker_count`)
     resume : continue the sweep in ``out``: finished points (done, unstable) are kept, the
         others continue from their checkpoints
     overwrite : start again in a folder that holds a sweep (its points are deleted)
@@ -138,7 +139,7 @@ def sweep(path: str | Path, out: str | Path | None = None, *, scheduler: str | N
     MissingDask
         dask.distributed is not installed.
     """
-    from .engine import Connecting, check_scheduler, require_dask
+    from .engine import Connecting, check_scheduler, require_dask, worker_count
     from .plot import plottable
     from .spec import load_sweep, validate
 
@@ -146,6 +147,7 @@ def sweep(path: str | Path, out: str | Path | None = None, *, scheduler: str | N
     if scheduler is not None:
         check_scheduler(scheduler)                   # at once, not after connecting fails
     plan = load_sweep(path, overrides)
+    workers = worker_count(workers, scheduler, len(plan.points))   # before any cluster starts
     out = Path(out if out is not None else Path("out") / plan.name).resolve()
     if (out / RESOLVED).exists() and not (resume or overwrite):
         raise _occupied(out)                           # before any cluster starts

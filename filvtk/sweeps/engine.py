@@ -28,18 +28,26 @@ import signal
 import sys
 import threading
 import time
+import warnings
 
 from ..errors import SceneError
 from .point import PointTask, run_point
 
-__all__ = ["INSTALL", "MissingDask", "require_dask", "default_workers", "check_scheduler",
-           "connect", "Connecting", "execute"]
+__all__ = ["INSTALL", "MissingDask", "require_dask", "default_workers", "worker_count",
+           "check_scheduler", "connect", "Connecting", "execute"]
 
 #: what to install for ``filvtk sweep``
 INSTALL = "pip install 'filvtk[sweep]' (or: pip install 'dask[distributed]')"
 
 #: seconds to wait for a scheduler to answer, and for ``workers`` workers to connect to it
 CONNECT_TIMEOUT, WORKERS_TIMEOUT = 20.0, 120.0
+
+#: local workers per core at most.  A point keeps a core busy and a worker runs one point at a
+#: time, so workers beyond the cores only share them, and each costs a process's start (on 2
+#: cores 16 workers took 27 s where 4 took 9 s); a few per core is still a choice someone may
+#: make (points that wait on a slow disk), 100000 is a typo that would fork until the machine
+#: gives out.  More workers than that are a cluster's (``--scheduler``).
+WORKERS_PER_CORE = 4
 
 #: the addresses of a running scheduler: the schemes of distributed.comm that reach another
 #: process, with a host and a port (inproc:// is within one process, distributed has dropped
@@ -85,6 +93,34 @@ def default_workers() -> int:
         return len(os.sched_getaffinity(0))
     except AttributeError:  # pragma: no cover - not Linux
         return os.cpu_count() or 1
+
+
+def worker_count(workers: int | None, scheduler: str | None, points: int) -> int:
+    """The workers a sweep of ``points`` points starts (a local cluster) or waits for (a
+    running ``scheduler``): ``workers`` (None: one per core, or 1 with a scheduler), but never
+    more than one per point, since the others would have nothing to do.  A ``workers`` asked
+    for and cut down on a local cluster is said in a warning.
+
+    Raises
+    ------
+    SceneError
+        ``key="--workers"``: below 1, or on a local cluster more than :data:`WORKERS_PER_CORE`
+        per core.
+    """
+    if workers is not None and workers < 1:
+        raise SceneError("must be at least 1", key="--workers", value=workers)
+    if scheduler is not None:
+        return min(workers or 1, points)
+    cores = default_workers()
+    if workers is not None and workers > WORKERS_PER_CORE * cores:
+        raise SceneError(f"more local worker processes than this machine can use: allowed 1 .. "
+                         f"{WORKERS_PER_CORE * cores} ({WORKERS_PER_CORE} per core, {cores} "
+                         "cores; the default is one per core); more need a running cluster "
+                         "(--scheduler)", key="--workers", value=workers)
+    if workers is not None and workers > points:
+        warnings.warn(f"--workers = {workers}: the sweep has {points} points: {points} workers "
+                      "started, one per point", stacklevel=3)
+    return min(workers or cores, points)
 
 
 def check_scheduler(address: str) -> str:
