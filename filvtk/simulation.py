@@ -508,7 +508,8 @@ def run(scene, out: str | Path, resume: bool = False, progress: bool | None = No
     """Run a scene and write the output folder of interface section 3 (what ``filvtk run`` does).
 
     A folder that already holds a run is refused (SceneError, ``key="--out"``) unless
-    ``overwrite`` (its previous run's files are deleted) or ``resume``.  With ``resume=True``
+    ``overwrite`` (its previous run's files are deleted) or ``resume``; one that holds a sweep
+    always is.  With ``resume=True``
     the run continues from ``out/checkpoint.h5`` (:mod:`filvtk.output.checkpoint`; none is a
     SceneError): the folder is cut back to exactly the checkpoint's frames, and the later ones
     are computed again, bit for bit.  An unstable run, or one whose frames break the model's
@@ -533,12 +534,13 @@ def run(scene, out: str | Path, resume: bool = False, progress: bool | None = No
     from . import __version__
     from .output import OutputWriter
     from .output.checkpoint import load_checkpoint
-    from .output.folder import remove_run
+    from .output.folder import refuse_sweep_folder, remove_run
     from .output.loop import write_frames
 
     out = Path(out)
     if resume and overwrite:
         raise SceneError("give --resume or --overwrite, not both", key="--resume", value=True)
+    refuse_sweep_folder(out)
     sim = Simulation(scene, progress=progress, callbacks=callbacks, stop=stop)
     ckpt = out / "checkpoint.h5"
     resume_time = keep = None

@@ -90,6 +90,21 @@ def test_unwritable_output_folder(tmp_path):
     assert str(blocker) in res.stderr
 
 
+def test_a_run_into_a_sweep_folder_is_refused_and_the_sweep_kept(tmp_path):
+    scene = write_scene(tmp_path / "s.toml", SHORT)
+    sweep = tmp_path / "sweep"
+    (sweep / "points" / "0000").mkdir(parents=True)
+    (sweep / "sweep.toml").write_text('name = "sw"\n')
+    (sweep / "sweep.csv").write_text("point,status\n0,done\n")
+    for again in ([], ["--overwrite"], ["--resume"]):
+        res = filvtk("run", scene, "--out", sweep, "--quiet", *again)
+        assert res.returncode == 2 and "Traceback" not in res.stderr, res.stderr
+        lines = res.stderr.strip().splitlines()
+        assert len(lines) == 1 and f"--out = '{sweep}'" in lines[0], res.stderr
+        assert "holds a sweep" in lines[0] and "another --out" in lines[0]
+        assert sorted(p.name for p in sweep.iterdir()) == ["points", "sweep.csv", "sweep.toml"]
+
+
 def test_unstable_run_exit_3_keeps_output(tmp_path):
     scene = write_scene(tmp_path / "k.toml", (EXAMPLES / "ktau_breakdown.toml").read_text()
                         .replace("points = 256", "points = 128"))

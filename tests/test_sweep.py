@@ -433,6 +433,17 @@ def test_no_more_local_workers_start_than_there_are_points(tmp_path, monkeypatch
     assert said == (["--workers = 6: the sweep has 2 points: 2 workers started, one per point"]
                     if warned else [])
 
+def test_a_sweep_into_a_run_folder_is_refused_and_the_run_kept(tmp_path):
+    (tmp_path / "flow.toml").write_text(FLOW)
+    out = tmp_path / "run"
+    res, _ = filvtk_cli("run", tmp_path / "flow.toml", "--out", out, "--quiet")
+    assert res.returncode == 0, res.stderr
+    before = {p: p.read_bytes() for p in out.rglob("*") if p.is_file()}
+    for again in ([], ["--overwrite"]):
+        res, _ = filvtk_cli("sweep", flow_sweep(tmp_path), "--out", out, "--quiet", *again)
+        assert_one_line_exit_2(res, f"--out = '{out}'", "holds a run", "another --out")
+        assert {p: p.read_bytes() for p in out.rglob("*") if p.is_file()} == before
+
 # --- the example sweeps' physics -----------------------------------------------------------------
 def variant(tmp_path: Path, name: str, parameters: dict, **overrides) -> Path:
     """examples/sweeps/NAME.toml's base and [set] (with ``overrides``) over other points (zip)."""

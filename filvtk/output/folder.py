@@ -5,7 +5,10 @@ A folder **holds a run** when any of :data:`RUN_FILES` is in it (a run killed at
 written ``scene.toml`` at least).  A fresh run refuses such a folder unless it is told to
 overwrite it (``filvtk run --overwrite``); :func:`clear_run` then deletes the previous run's
 files, and only those: the names of :data:`RUN_FILES` and the frame files
-``centerline/*.vtp``, ``tube/*.vtp``; movies, stills and anything else kept there stay.
+``centerline/*.vtp``, ``tube/*.vtp``; movies, stills and anything else kept there stay.  A
+folder that holds a sweep (:data:`SWEEP_FILE`) takes no run, and one that holds a run takes no
+sweep, ``--overwrite`` or not (:func:`refuse_sweep_folder`, :func:`refuse_run_folder`): the
+two would mix, and neither command's ``--overwrite`` clears the other's files.
 
 Every file of a run is written under a hidden temporary name first (:mod:`.atomic`); a process
 killed in the middle leaves such a file behind.  :func:`remove_temp_files` deletes them; the
@@ -32,13 +35,17 @@ import numpy as np
 
 from ..errors import OutputError, SceneError
 
-__all__ = ["RUN_FILES", "SERIES", "SPACE_MARGIN", "DISK_ERRORS", "holds_run",
-           "refuse_previous_run", "clear_run", "remove_run", "remove_temp_files", "free_bytes",
-           "require_space", "disk_bytes", "mesh_bytes"]
+__all__ = ["RUN_FILES", "SWEEP_FILE", "SERIES", "SPACE_MARGIN", "DISK_ERRORS", "holds_run",
+           "refuse_previous_run", "refuse_sweep_folder", "refuse_run_folder", "clear_run",
+           "remove_run", "remove_temp_files", "free_bytes", "require_space", "disk_bytes",
+           "mesh_bytes"]
 
 #: the files that make a folder hold a run
 RUN_FILES = ("scene.toml", "diagnostics.csv", "centerline.pvd", "tube.pvd", "state.h5",
              "checkpoint.h5", "diagnostics.png", "centerline.vtkhdf", "tube.vtkhdf")
+#: the file that makes a folder hold a sweep (``filvtk.sweeps.RESOLVED``; its points are in
+#: ``points/``)
+SWEEP_FILE = "sweep.toml"
 #: the per-frame series (``NAME.pvd`` and ``NAME/NAME_NNNNNN.vtp``)
 SERIES = ("centerline", "tube")
 #: bytes kept free beyond the next frame's files: closing ``state.h5`` (its metadata) and the
@@ -147,3 +154,22 @@ def refuse_previous_run(folder: Path) -> None:
         raise SceneError(f"the folder holds a previous run ({', '.join(found)}); use --resume "
                          "to continue it or --overwrite to replace it", key="--out",
                          value=str(folder))
+
+
+def refuse_sweep_folder(folder: Path) -> None:
+    """A SceneError (``key="--out"``) when ``folder`` holds a sweep: a run there would mix its
+    files with the sweep's, which ``--overwrite`` (a run's files only) would not clear."""
+    if (Path(folder) / SWEEP_FILE).is_file():
+        raise SceneError(f"the folder holds a sweep ({SWEEP_FILE}, points/), not a run: give "
+                         "the run another --out (--overwrite replaces only a previous run)",
+                         key="--out", value=str(folder))
+
+
+def refuse_run_folder(folder: Path) -> None:
+    """A SceneError (``key="--out"``) when ``folder`` holds a run (:func:`holds_run`): the
+    sweep's folder of :func:`refuse_sweep_folder`'s rule, the other way round."""
+    found = holds_run(folder)
+    if found:
+        raise SceneError(f"the folder holds a run ({', '.join(found)}), not a sweep: give the "
+                         "sweep another --out (--overwrite replaces only a previous sweep)",
+                         key="--out", value=str(folder))

@@ -77,9 +77,11 @@ def _occupied(out: Path) -> SceneError:
 def _prepare(out: Path, text: str, resume: bool, overwrite: bool) -> None:
     """Check ``out`` against ``--resume`` / ``--overwrite`` and write the resolved sweep."""
     from ..output import atomic_write_text
+    from ..output.folder import refuse_run_folder
     from .spec import tomllib
     from .table import TABLE
 
+    refuse_run_folder(out)
     resolved = out / RESOLVED
     if resolved.exists():
         if resume:
@@ -123,7 +125,8 @@ def sweep(path: str | Path, out: str | Path | None = None, *, scheduler: str | N
         for (default 1); either way no more than the points (:func:`.engine.worker_count`)
     resume : continue the sweep in ``out``: finished points (done, unstable) are kept, the
         others continue from their checkpoints
-    overwrite : start again in a folder that holds a sweep (its points are deleted)
+    overwrite : start again in a folder that holds a sweep (its points are deleted); a folder
+        that holds a run is refused either way
     overrides : dotted scene keys -> values for every point (``--set``)
     progress : progress bar on stderr (default: when stderr is a terminal)
 
@@ -139,6 +142,7 @@ def sweep(path: str | Path, out: str | Path | None = None, *, scheduler: str | N
     MissingDask
         dask.distributed is not installed.
     """
+    from ..output.folder import refuse_run_folder
     from .engine import Connecting, check_scheduler, require_dask, worker_count
     from .plot import plottable
     from .spec import load_sweep, validate
@@ -149,8 +153,9 @@ def sweep(path: str | Path, out: str | Path | None = None, *, scheduler: str | N
     plan = load_sweep(path, overrides)
     workers = worker_count(workers, scheduler, len(plan.points))   # before any cluster starts
     out = Path(out if out is not None else Path("out") / plan.name).resolve()
+    refuse_run_folder(out)                             # before any cluster starts
     if (out / RESOLVED).exists() and not (resume or overwrite):
-        raise _occupied(out)                           # before any cluster starts
+        raise _occupied(out)
     with contextlib.ExitStack() as stack:
         hashes = validate(plan, plan.points[:1])     # most mistakes show in the first point
         # a fresh sweep starts its cluster now, while the other points are validated
