@@ -338,6 +338,112 @@ def test_ctrl_c_stops_the_sweep_and_its_cluster_cleanly(tmp_path):
                  30, "the workers to end")
 
 
+# --- mistakes in the options and the folder: one line, exit 2, at once, nothing written ----------
+FLOW = """name = "flow"
+model = "curvature_flow"
+[grid]
+points = 32
+[time]
+dt = 0.01
+end = 0.1
+[[filament]]
+shape = "circle"
+radius = 1.0
+[output]
+every = 0.05
+"""
+
+
+def flow_sweep(folder: Path) -> Path:
+    """Two tiny curvature-flow points (a fraction of a second each)."""
+    (folder / "flow.toml").write_text(FLOW)
+    text = 'base = "flow.toml"\n[parameters]\n"filament.0.radius" = [1.0, 2.0]\n'
+    return sweep_file(folder, text, "flow_sweep.toml")
+
+
+def filvtk_cli(*args, timeout: float = 120):
+    """``filvtk ARGS`` in a subprocess: its result and its wall time."""
+    start = time.monotonic()
+    res = subprocess.run([*PY, "filvtk", *map(str, args)], capture_output=True, text=True,
+                         timeout=timeout, stdin=subprocess.DEVNULL)
+    return res, time.monotonic() - start
+
+
+def assert_one_line_exit_2(res, *words) -> None:
+    assert res.returncode == 2, res.stderr
+    assert "Traceback" not in res.stderr and res.stderr.count("\n") == 1, res.stderr
+    assert res.stderr.startswith("filvtk: error: ")
+    for word in words:
+        assert word in res.stderr
+
+
+@pytest.mark.parametrize("address", ["notanaddress", "tcp://127.0.0.1", "tcp://host:port",
+                                     "foo://127.0.0.1:8786", "inproc://scheduler",
+                                     "tcp://127.0.0.1:99999", ""])
+def test_a_malformed_scheduler_address_is_refused_at_once(tmp_path, address):
+    path = flow_sweep(tmp_path)
+    res, wall = filvtk_cli("sweep", path, "--out", tmp_path / "out", "--scheduler", address,
+                           "--quiet")
+    assert_one_line_exit_2(res, f"--scheduler = {address!r}", "allowed: tcp://HOST:PORT")
+    assert wall < 15 and not (tmp_path / "out").exists()
+
+
+def test_an_unreachable_scheduler_is_one_line_and_writes_nothing(tmp_path, capsys, monkeypatch,
+                                                                  distributed):
+    from filvtk.sweeps import engine
+
+    monkeypatch.setattr(engine, "CONNECT_TIMEOUT", 1.0)
+    out = tmp_path / "out"
+    assert main(["sweep", str(flow_sweep(tmp_path)), "--out", str(out), "--scheduler",
+                 "tcp://127.0.0.1:1", "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "Traceback" not in err
+    assert "--scheduler = 'tcp://127.0.0.1:1': cannot reach the Dask scheduler" in err
+    assert not out.exists()                   # a second try into the same --out needs no flag
+
+
+def test_an_absurd_number_of_local_workers_is_refused_at_once(tmp_path):
+    res, wall = filvtk_cli("sweep", flow_sweep(tmp_path), "--out", tmp_path / "out",
+                           "--workers", 100000, "--quiet", timeout=60)
+    assert_one_line_exit_2(res, "--workers = 100000", "allowed 1 .. ")
+    assert wall < 15 and not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize("workers,cores,warned", [(None, 8, False), (6, 2, True)])
+def test_no_more_local_workers_start_than_there_are_points(tmp_path, monkeypatch, distributed,
+                                                           workers, cores, warned):
+    import warnings
+
+    from filvtk.sweeps import engine
+
+    started = []
+
+    def local_cluster(*args, n_workers, **kw):
+        started.append(n_workers)
+        return cluster_class(*args, n_workers=n_workers, **kw)
+    cluster_class = distributed.LocalCluster
+    monkeypatch.setattr(distributed, "LocalCluster", local_cluster)
+    monkeypatch.setattr(engine, "default_workers", lambda: cores)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        result = filvtk.sweep(flow_sweep(tmp_path), tmp_path / "out", workers=workers,
+                              progress=False)
+    assert result.counts["done"] == 2 and started == [2]
+    said = [str(w.message) for w in caught if "--workers" in str(w.message)]
+    assert said == (["--workers = 6: the sweep has 2 points: 2 workers started, one per point"]
+                    if warned else [])
+
+def test_a_sweep_into_a_run_folder_is_refused_and_the_run_kept(tmp_path):
+    (tmp_path / "flow.toml").write_text(FLOW)
+    out = tmp_path / "run"
+    res, _ = filvtk_cli("run", tmp_path / "flow.toml", "--out", out, "--quiet")
+    assert res.returncode == 0, res.stderr
+    before = {p: p.read_bytes() for p in out.rglob("*") if p.is_file()}
+    for again in ([], ["--overwrite"]):
+        res, _ = filvtk_cli("sweep", flow_sweep(tmp_path), "--out", out, "--quiet", *again)
+        assert_one_line_exit_2(res, f"--out = '{out}'", "holds a run", "another --out")
+        assert {p: p.read_bytes() for p in out.rglob("*") if p.is_file()} == before
+
 # --- the example sweeps' physics -----------------------------------------------------------------
 def variant(tmp_path: Path, name: str, parameters: dict, **overrides) -> Path:
     """examples/sweeps/NAME.toml's base and [set] (with ``overrides``) over other points (zip)."""

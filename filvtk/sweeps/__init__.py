@@ -77,9 +77,11 @@ def _occupied(out: Path) -> SceneError:
 def _prepare(out: Path, text: str, resume: bool, overwrite: bool) -> None:
     """Check ``out`` against ``--resume`` / ``--overwrite`` and write the resolved sweep."""
     from ..output import atomic_write_text
+    from ..output.folder import refuse_run_folder
     from .spec import tomllib
     from .table import TABLE
 
+    refuse_run_folder(out)
     resolved = out / RESOLVED
     if resolved.exists():
         if resume:
@@ -118,11 +120,13 @@ def sweep(path: str | Path, out: str | Path | None = None, *, scheduler: str | N
     path : the sweep file (see :mod:`filvtk.sweeps.spec`)
     out : the sweep folder (default: ``out/<name>``)
     scheduler : ``tcp://HOST:PORT`` of a running Dask scheduler; None: a local cluster
-    workers : local cluster: worker processes (default: one per core); with ``scheduler``:
-        how many workers to wait for (default 1)
+    workers : local cluster: worker processes (default: one per core; at most
+        :data:`.engine.WORKERS_PER_CORE` per core); with ``scheduler``: how many workers to wait
+        for (default 1); either way no more than the points (:func:`.engine.worker_count`)
     resume : continue the sweep in ``out``: finished points (done, unstable) are kept, the
         others continue from their checkpoints
-    overwrite : start again in a folder that holds a sweep (its points are deleted)
+    overwrite : start again in a folder that holds a sweep (its points are deleted); a folder
+        that holds a run is refused either way
     overrides : dotted scene keys -> values for every point (``--set``)
     progress : progress bar on stderr (default: when stderr is a terminal)
 
@@ -138,15 +142,20 @@ def sweep(path: str | Path, out: str | Path | None = None, *, scheduler: str | N
     MissingDask
         dask.distributed is not installed.
     """
-    from .engine import Connecting, require_dask
+    from ..output.folder import refuse_run_folder
+    from .engine import Connecting, check_scheduler, require_dask, worker_count
     from .plot import plottable
     from .spec import load_sweep, validate
 
     require_dask()
+    if scheduler is not None:
+        check_scheduler(scheduler)                   # at once, not after connecting fails
     plan = load_sweep(path, overrides)
+    workers = worker_count(workers, scheduler, len(plan.points))   # before any cluster starts
     out = Path(out if out is not None else Path("out") / plan.name).resolve()
+    refuse_run_folder(out)                             # before any cluster starts
     if (out / RESOLVED).exists() and not (resume or overwrite):
-        raise _occupied(out)                           # before any cluster starts
+        raise _occupied(out)
     with contextlib.ExitStack() as stack:
         hashes = validate(plan, plan.points[:1])     # most mistakes show in the first point
         # a fresh sweep starts its cluster now, while the other points are validated
@@ -154,6 +163,8 @@ def sweep(path: str | Path, out: str | Path | None = None, *, scheduler: str | N
         hashes += validate(plan, plan.points[1:])
         if plottable(plan):                          # matplotlib, while the points run
             _Thread(_import_matplotlib)
+        if early is not None:                        # a cluster out of reach writes nothing
+            early.client()
         result = _run(plan, out, hashes, resume, overwrite, progress,
                       lambda: early or stack.enter_context(Connecting(scheduler, workers)))
         phase = _Thread(_phase, result.out, plan, result.rows)   # while the cluster closes

@@ -19,6 +19,7 @@ process group, stops them only through the cluster, never in the middle of a wri
 
 from __future__ import annotations
 
+import asyncio
 import contextlib
 import logging
 import os
@@ -27,18 +28,31 @@ import signal
 import sys
 import threading
 import time
+import warnings
 
 from ..errors import SceneError
 from .point import PointTask, run_point
 
-__all__ = ["INSTALL", "MissingDask", "require_dask", "default_workers", "connect", "Connecting",
-           "execute"]
+__all__ = ["INSTALL", "MissingDask", "require_dask", "default_workers", "worker_count",
+           "check_scheduler", "connect", "Connecting", "execute"]
 
 #: what to install for ``filvtk sweep``
 INSTALL = "pip install 'filvtk[sweep]' (or: pip install 'dask[distributed]')"
 
 #: seconds to wait for a scheduler to answer, and for ``workers`` workers to connect to it
 CONNECT_TIMEOUT, WORKERS_TIMEOUT = 20.0, 120.0
+
+#: local workers per core at most.  A point keeps a core busy and a worker runs one point at a
+#: time, so workers beyond the cores only share them, and each costs a process's start (on 2
+#: cores 16 workers took 27 s where 4 took 9 s); a few per core is still a choice someone may
+#: make (points that wait on a slow disk), 100000 is a typo that would fork until the machine
+#: gives out.  More workers than that are a cluster's (``--scheduler``).
+WORKERS_PER_CORE = 4
+
+#: the addresses of a running scheduler: the schemes of distributed.comm that reach another
+#: process, with a host and a port (inproc:// is within one process, distributed has dropped
+#: ucx://; a plugin's scheme passes when its backend parses HOST:PORT)
+ADDRESSES = "tcp://HOST:PORT (HOST:PORT is tcp), tls://HOST:PORT, ws://HOST:PORT or wss://HOST:PORT"
 
 #: seconds between two looks at the scheduler for the progress bar's running count
 POLL = 0.25
@@ -81,6 +95,63 @@ def default_workers() -> int:
         return os.cpu_count() or 1
 
 
+def worker_count(workers: int | None, scheduler: str | None, points: int) -> int:
+    """The workers a sweep of ``points`` points starts (a local cluster) or waits for (a
+    running ``scheduler``): ``workers`` (None: one per core, or 1 with a scheduler), but never
+    more than one per point, since the others would have nothing to do.  A ``workers`` asked
+    for and cut down on a local cluster is said in a warning.
+
+    Raises
+    ------
+    SceneError
+        ``key="--workers"``: below 1, or on a local cluster more than :data:`WORKERS_PER_CORE`
+        per core.
+    """
+    if workers is not None and workers < 1:
+        raise SceneError("must be at least 1", key="--workers", value=workers)
+    if scheduler is not None:
+        return min(workers or 1, points)
+    cores = default_workers()
+    if workers is not None and workers > WORKERS_PER_CORE * cores:
+        raise SceneError(f"more local worker processes than this machine can use: allowed 1 .. "
+                         f"{WORKERS_PER_CORE * cores} ({WORKERS_PER_CORE} per core, {cores} "
+                         "cores; the default is one per core); more need a running cluster "
+                         "(--scheduler)", key="--workers", value=workers)
+    if workers is not None and workers > points:
+        warnings.warn(f"--workers = {workers}: the sweep has {points} points: {points} workers "
+                      "started, one per point", stacklevel=3)
+    return min(workers or cores, points)
+
+
+def check_scheduler(address: str) -> str:
+    """``address`` when distributed parses it as a scheduler's (scheme, host, port), without
+    connecting; else a SceneError (``key="--scheduler"``) saying the forms allowed.
+
+    The parsing is distributed's own (``distributed.comm.get_address_host_port``: the scheme,
+    tcp when there is none, and its backend's ``HOST:PORT``); a malformed address would
+    otherwise fail only inside the client's connection attempts.  ``tls://`` also needs Dask's
+    TLS configuration (without it the client fails, and hangs 40 s closing).
+    """
+    require_dask()
+    import dask
+    from distributed import Security
+    from distributed.comm import get_address_host_port, parse_address
+
+    try:
+        port = get_address_host_port(address)[1]
+        if not 1 <= port <= 65535:
+            raise ValueError(f"port {port} is not 1 .. 65535")
+        if (parse_address(address)[0] == "tls"
+                and not dask.config.get("distributed.client.security-loader")
+                and Security().get_connection_args("client")["ssl_context"] is None):
+            raise ValueError("tls:// needs Dask's TLS configuration: distributed.comm.tls.ca-file, "
+                             "distributed.comm.tls.client.cert and .key")
+    except (ValueError, TypeError, OSError) as err:   # no port, an unknown scheme, ...
+        raise SceneError(f"not the address of a Dask scheduler ({err}); allowed: {ADDRESSES}",
+                         key="--scheduler", value=address) from None
+    return address
+
+
 @contextlib.contextmanager
 def _sigint_blocked():
     """Block SIGINT in this thread for the block (a Ctrl-C meanwhile arrives at its end).
@@ -116,8 +187,8 @@ def connect(scheduler: str | None = None, workers: int | None = None):
     Raises
     ------
     SceneError
-        ``key="--scheduler"`` when the scheduler cannot be reached or no worker comes,
-        ``key="--workers"`` for a number below 1.
+        ``key="--scheduler"`` when the address is malformed (:func:`check_scheduler`), the
+        scheduler cannot be reached or no worker comes, ``key="--workers"`` for a number below 1.
     """
     distributed = require_dask()
     import dask
@@ -125,15 +196,16 @@ def connect(scheduler: str | None = None, workers: int | None = None):
     if workers is not None and workers < 1:
         raise SceneError("must be at least 1", key="--workers", value=workers)
     cluster = client = None
-    if scheduler:
+    if scheduler is not None:
+        check_scheduler(scheduler)
         try:
             client = distributed.Client(scheduler, timeout=CONNECT_TIMEOUT, set_as_default=False)
-        except (OSError, TimeoutError) as err:
+        except (OSError, TimeoutError, asyncio.TimeoutError) as err:   # distinct before 3.11
             raise SceneError(f"cannot reach the Dask scheduler ({err})", key="--scheduler",
                              value=scheduler) from None
         try:
             client.wait_for_workers(workers or 1, timeout=WORKERS_TIMEOUT)
-        except (OSError, TimeoutError):
+        except (OSError, TimeoutError, asyncio.TimeoutError):
             client.close()
             raise SceneError(f"fewer than {workers or 1} worker(s) connected within "
                              f"{WORKERS_TIMEOUT:g} s", key="--scheduler", value=scheduler) from None
