@@ -69,8 +69,9 @@ def test_a_mistake_in_the_sweep_file_is_one_line_and_exit_2(tmp_path, capsys, te
     assert main(["sweep", str(path), "--out", str(tmp_path / "out")]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "Traceback" not in err
-    assert str(path) in err and f"{key} = " in err and words in err
-    assert not (tmp_path / "out").exists()
+    # the key and its value; a missing key (no value to show) the key and what it needs
+    assert str(path) in err and (f"{key} = " in err or f"{key}: {words}" in err)
+    assert words in err and not (tmp_path / "out").exists()
 
 
 def test_a_missing_base_scene_names_it(tmp_path, capsys):
