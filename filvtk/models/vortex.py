@@ -148,7 +148,8 @@ class VortexFilaments(Model):
 
     name = "vortex"
     summary = "vortex filaments: local induction (LIA) plus interactions (theory 6)"
-    physics = {"core_size": positive(0.05, "vortex core size delta (biot_savart)")}
+    physics = {"core_size": positive(0.05, "vortex core size delta (biot_savart: at least 1e-30 "
+                                         "of the filament's length)")}
     filament_keys = {"circulation": Key(1.0, "circulation Gamma")}
     filaments = (1, None)
     periodic = True
