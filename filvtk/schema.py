@@ -291,7 +291,8 @@ class Params(Mapping):
 # --- overrides ----------------------------------------------------------------------------------
 def apply_overrides(raw: dict, overrides: dict[str, object], ctx: Ctx) -> None:
     """Set dotted keys in a raw scene (``{"time.dt": 0.01}``); ``filament.KEY`` sets KEY on
-    every [[filament]], ``filament.I.KEY`` on the I-th (0-based)."""
+    every [[filament]], ``filament.I.KEY`` on the I-th (0-based); a table value sets its keys
+    in the table already there (``time = {end = 2}`` keeps the other time keys)."""
     for dotted, value in overrides.items():
         parts = dotted.split(".")
         targets, rest = [raw], parts
@@ -337,7 +338,18 @@ def _set(table: object, parts: list[str], value: object, dotted: str, ctx: Ctx) 
         table = table.setdefault(part, {})
     if not isinstance(table, dict):
         ctx.fail(dotted, value, f"cannot set: {'.'.join(parts[:-1])} is not a table")
-    table[parts[-1]] = copy.deepcopy(value)
+    _merge(table, parts[-1], copy.deepcopy(value))
+
+
+def _merge(table: dict, key: str, value: object) -> None:
+    """``table[key] = value``; a table value into a table sets its keys one by one (``time =
+    {end = 2}`` is ``time.end = 2``: the file's other time keys stay)."""
+    old = table.get(key)
+    if isinstance(value, dict) and isinstance(old, dict):
+        for k, v in value.items():
+            _merge(old, k, v)
+    else:
+        table[key] = value
 
 
 

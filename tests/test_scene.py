@@ -326,6 +326,14 @@ def test_an_override_of_an_item_that_is_not_there(tmp_path, key, words):
         assert word in message, (word, message)
 
 
+def test_a_table_override_sets_its_keys_and_keeps_the_others(tmp_path):
+    """--set 'time={end=0.2}' is time.end = 0.2: the file's time.dt stays (it used to be
+    replaced by the default, a run ten times longer with another answer)."""
+    path = write(tmp_path, '[time]\ndt = 0.01\nend = 0.1\n[[filament]]\nshape = "circle"\n')
+    scene = load_scene(path, overrides={"time": {"end": 0.2}})
+    assert (scene.dt, scene.end) == (0.01, 0.2)
+
+
 def test_an_override_reaches_the_item_of_a_list_of_tables():
     scene = load_scene(EXAMPLES / "ring_on_wall.toml",
                        overrides={"effects.obstacle.0.stiffness": 50.0})
