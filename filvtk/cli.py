@@ -20,6 +20,7 @@ from pathlib import Path
 from .errors import OutputError, SceneError, UnstableRun
 
 EXIT_BAD_INPUT, EXIT_UNSTABLE, EXIT_OUTPUT, EXIT_INTERRUPTED = 2, 3, 4, 130
+EXIT_BROKEN_PIPE = 141                   # 128 + SIGPIPE: stdout closed by its reader
 
 
 def _load(args):
@@ -260,6 +261,14 @@ def cmd_serve(args) -> int:
 def cmd_bench(args) -> int:
     """Run the benchmark chosen on the command line; exit code 0 (1: a stability verdict
     failed)."""
+    out = Path(args.out)
+    try:                                  # the benchmark's files go there: a bad folder now
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        why = "a file is in the way" if isinstance(err, (FileExistsError, NotADirectoryError)) \
+            else err.strerror or err
+        raise SceneError(f"cannot make the benchmark's folder ({why}): give a folder",
+                         key="--out", value=str(out)) from None
     if args.benchmark == "accuracy":
         from .bench.accuracy import run_from_args
     elif args.benchmark == "stability":
@@ -467,6 +476,13 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("filvtk: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:
+        # stdout's reader went away (`filvtk info | head`): no traceback, and the exit code a
+        # shell gives a process that SIGPIPE ends
+        import os
+
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return EXIT_BROKEN_PIPE
 
 
 def entry() -> None:

@@ -169,6 +169,29 @@ def test_run_stops_with_the_writers_error(scene, tmp_path, monkeypatch, no_hang)
     assert csv_times(tmp_path) == TIMES[:2]
 
 
+def test_a_plot_the_disk_cannot_take_is_the_runs_output_error(scene, frames, tmp_path,
+                                                              monkeypatch, no_hang):
+    """The writer process plots while it is idle; a full disk there is the OutputError of any
+    other file (exit 4, one line), not the OSError's traceback."""
+    png = str(tmp_path / "diagnostics.png")
+
+    def plot(self):
+        raise OSError(errno.ENOSPC, "No space left on device", png)
+
+    monkeypatch.setattr(DiagnosticsWriter, "plot", plot)
+    out = BackgroundWriter(open_writer(tmp_path, scene))
+    with pytest.raises(OSError) as err:
+        with out:
+            out.write(frames[0][0])
+            deadline = time.monotonic() + 30
+            while out._process.is_alive() and time.monotonic() < deadline:
+                time.sleep(0.05)                         # the idle plot fails, the child ends
+            for frame, _ in frames[1:]:
+                out.write(frame)
+    assert isinstance(err.value, OutputError) and err.value.errno == errno.ENOSPC
+    assert err.value.filename == png and "No space left on device" in str(err.value)
+
+
 class _Unpicklable(Exception):
     def __init__(self, what, code):
         super().__init__(f"{what} ({code})")

@@ -103,6 +103,26 @@ def test_an_empty_out_is_refused_not_the_default(tmp_path, command):
     assert "--out: an empty path" in lines[0] and not (tmp_path / "out").exists()
 
 
+def test_a_benchmark_folder_that_cannot_be_made_is_one_line(tmp_path):
+    (tmp_path / "afile").write_text("")
+    for out, why in ((tmp_path / "afile", "a file is in the way"),
+                     ("/proc/x", "No such file or directory")):
+        res = filvtk("bench", "performance", "--quick", "--out", out)
+        lines = res.stderr.strip().splitlines()
+        assert res.returncode == 2 and len(lines) == 1, res.stderr
+        assert f"--out = '{out}'" in lines[0] and why in lines[0]
+
+
+def test_a_reader_that_closes_stdout_early_gets_no_traceback():
+    """`filvtk keys | head -1` (more than a pipe's buffer): the exit code a shell gives
+    SIGPIPE, nothing on stderr."""
+    keys = subprocess.Popen([sys.executable, "-m", "filvtk", "keys"], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE)
+    keys.stdout.close()                                  # the reader is gone at once
+    err = keys.stderr.read().decode()
+    assert keys.wait(60) == 141 and err == "", err
+
+
 def test_unwritable_output_folder(tmp_path):
     scene = write_scene(tmp_path / "s.toml", SHORT)
     blocker = tmp_path / "file"

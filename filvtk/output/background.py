@@ -52,7 +52,7 @@ from contextlib import suppress
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from ..errors import OutputError
+from ..errors import OutputError, output_error
 from . import OutputWriter
 from .folder import remove_temp_files
 from .vtp import TIME_TOL
@@ -323,7 +323,10 @@ def _serve(writer: OutputWriter, conn, parent_conn) -> None:
     try:
         while True:
             if inbox.empty():                         # nothing to write: plot, if it is due
-                diagnostics.plot_if_new(PLOT_INTERVAL)
+                try:
+                    diagnostics.plot_if_new(PLOT_INTERVAL)
+                except OSError as err:                # a full disk: the run's OutputError
+                    raise output_error(err, err.filename or writer.dir) from err
             if (data := inbox.get()) is None:
                 break
             message = pickle.loads(data)
