@@ -293,6 +293,9 @@ def apply_overrides(raw: dict, overrides: dict[str, object], ctx: Ctx) -> None:
     """Set dotted keys in a raw scene (``{"time.dt": 0.01}``); ``filament.KEY`` sets KEY on
     every [[filament]], ``filament.I.KEY`` on the I-th (0-based); a table value sets its keys
     in the table already there (``time = {end = 2}`` keeps the other time keys)."""
+    if not isinstance(overrides, dict) or not all(isinstance(k, str) for k in overrides):
+        raise TypeError(f"overrides map dotted scene keys to values, e.g. {{'time.dt': 0.01}}; "
+                        f"got {Shown.wrap(overrides)!r}")
     for dotted, value in overrides.items():
         parts = dotted.split(".")
         targets, rest = [raw], parts

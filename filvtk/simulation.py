@@ -23,6 +23,7 @@ from .events import Dispatch, ProgressBar
 from .frame import Frame
 from .guards import Guard
 from .models.base import CHECK_EVERY
+from .scene import Scene
 from .schema import Shown
 from .timesteppers import Stepper, variable_step_of
 from .timesteppers.variable_step import TOLERANCE_NOT_MET
@@ -148,6 +149,9 @@ class Simulation:
     """
 
     def __init__(self, scene, progress: bool | None = None, callbacks=(), stop=None):
+        if not isinstance(scene, Scene):
+            raise TypeError(f"Simulation takes a Scene (filvtk.load_scene(path)), not "
+                            f"{type(scene).__name__}")
         self.scene = scene
         self.adaptive = scene.adaptive
         self.dt = scene.dt             # adaptive: the largest step (the current one: stepper.dt)
@@ -362,6 +366,11 @@ class Simulation:
         again between frames.  Raises UnstableRun or RunEnded as :meth:`frames` does (which
         catches the latter).
         """
+        if isinstance(target, float) and target.is_integer():
+            target = int(target)                        # 1e6 is a step number too
+        if not isinstance(target, (int, np.integer)) or isinstance(target, bool):
+            raise TypeError(f"advance(target): target is a step number (an int), not "
+                            f"{target!r}")
         if self.adaptive:
             self.stepper.t_stop = self.scene.end
         return self._march(lambda: target - self.stepper.nsteps)

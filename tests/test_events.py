@@ -324,6 +324,16 @@ def test_events_that_cannot_be_written_are_said_once_and_the_run_goes_on(tmp_pat
         assert len(h5["time"]) == 13
 
 
+def test_a_simulation_takes_a_scene_and_advances_to_a_step_number():
+    with pytest.raises(TypeError, match="takes a Scene"):
+        Simulation({"model": "curvature_flow"})
+    sim = Simulation(filvtk.load_scene(EXAMPLES / "shrinking_circle.toml"), progress=False)
+    for bad in ("x", None, 1.5, float("nan"), True):
+        with pytest.raises(TypeError, match="target is a step number"):
+            sim.advance(bad)
+    assert sim.advance(3.0) and sim.step == 3                  # a float that is a whole number
+
+
 def test_stop_request_on_signals_first_stops_second_interrupts():
     """The first signal only requests the stop; a second SIGINT raises KeyboardInterrupt; the
     handlers before are back afterwards; a second SIGTERM ends the process (in a child)."""

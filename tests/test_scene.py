@@ -334,6 +334,13 @@ def test_a_table_override_sets_its_keys_and_keeps_the_others(tmp_path):
     assert (scene.dt, scene.end) == (0.01, 0.2)
 
 
+@pytest.mark.parametrize("overrides", [{1: 2}, [("time.end", 1)], "time.end=1"])
+def test_overrides_that_are_not_a_table_of_dotted_keys_are_a_type_error(tmp_path, overrides):
+    path = write(tmp_path, '[[filament]]\nshape = "circle"\n')
+    with pytest.raises(TypeError, match="overrides map dotted scene keys to values"):
+        load_scene(path, overrides=overrides)
+
+
 def test_an_override_reaches_the_item_of_a_list_of_tables():
     scene = load_scene(EXAMPLES / "ring_on_wall.toml",
                        overrides={"effects.obstacle.0.stiffness": 50.0})
