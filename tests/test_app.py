@@ -108,6 +108,17 @@ def test_serve_binds_loopback_by_default():
 
 
 # --------------------------------------------------------------------------- the browser
+@pytest.mark.parametrize("host, port, key", [("???", "0", "--host = '???'"),
+                                              ("256.1.1.1", "0", "--host = '256.1.1.1'")])
+def test_a_host_that_cannot_be_listened_on_is_named(tmp_path, host, port, key):
+    res = subprocess.run([sys.executable, "-m", "filvtk", "serve", "--host", host, "--port",
+                          port, "--data", str(tmp_path)], capture_output=True, text=True,
+                         timeout=120)
+    lines = res.stderr.strip().splitlines()
+    assert res.returncode == 2 and len(lines) == 1 and lines[0].startswith(
+        f"filvtk: error: {key}: cannot listen on"), res.stderr
+
+
 @pytest.fixture(scope="module")
 def server(tmp_path_factory):
     need("chromium", "egl")

@@ -88,8 +88,13 @@ def serve(data: str | os.PathLike = "out", host: str = "127.0.0.1", port: int = 
     try:
         server.start(port=port, host=host, open_browser=False, timeout=0,
                      show_connection_info=False)
-    except OSError as err:
+    except OSError as err:                # a host that is not this machine's, or a port taken
+        import errno
+        import socket
+
+        host_error = isinstance(err, socket.gaierror) or err.errno == errno.EADDRNOTAVAIL
         raise SceneError(f"cannot listen on {host}:{port} ({err.strerror or err})",
-                         key="--port", value=port) from None
+                         key="--host" if host_error else "--port",
+                         value=host if host_error else port) from None
     sys.stdout.flush()
     return 0
