@@ -368,6 +368,32 @@ def test_state_h5_round_trips_the_frames(tmp_path):
         assert "contact_force" not in h5
 
 
+def test_a_frame_that_fails_half_written_is_cut_off_state_h5(tmp_path, monkeypatch):
+    """A write that fails after some of the frame's datasets grew (a full disk): state.h5
+    keeps the frames before it, every dataset the same length (no row of zeros)."""
+    from filvtk.errors import OutputError
+    from filvtk.output import h5 as h5_module
+
+    real, calls = h5_module._Column.append, []
+
+    def append(self, i, value):
+        calls.append(i)
+        if i == 2 and calls.count(2) == 3:                 # the third dataset of frame 2
+            raise OSError(28, "No space left on device")
+        return real(self, i, value)
+
+    monkeypatch.setattr(h5_module._Column, "append", append)
+    out = OutputWriter(tmp_path, SCENE)
+    frames = [make_frame(t, False) for t in TIMES[:3]]
+    assert out.write(frames[0]) and out.write(frames[1])
+    with pytest.raises(OutputError, match="No space left on device"):
+        out.write(frames[2])
+    out.close()
+    with h5py.File(tmp_path / "state.h5", "r") as h5:
+        assert {name: len(h5[name]) for name in h5} == {name: 2 for name in h5}
+        assert np.array_equal(h5["time"][:], TIMES[:2])
+
+
 def test_contact_force_in_state_h5_only_when_present(tmp_path):
     frames = write_run(tmp_path, contact=True)
     with h5py.File(tmp_path / "state.h5", "r") as h5:

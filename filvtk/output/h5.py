@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import os
 from collections.abc import Mapping, Sequence
+from contextlib import suppress
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -131,13 +132,18 @@ class StateWriter:
                 self._columns[name].append(i, value)
             self._file.flush()
             self._n = i + 1
-        except Exception as err:                  # the file may now end in a partial frame
-            self.broken = True
+        except Exception as err:                  # the file may now end in a partial frame:
+            self.broken = True                    # cut it off, where HDF5 still can
+            with suppress(Exception):
+                for column in self._columns.values():
+                    column.truncate(i)
+                self._file.flush()
             raise output_error(err, self.path) from err
 
     def close(self) -> None:
         """Close the file and flush it to stable storage (idempotent).  After a failed write
-        the file is closed as it is (a resumed run cuts it back to its checkpoint's frames)."""
+        the file is closed as it is, without the frame that failed where HDF5 could still cut it
+        off (a resumed run cuts it back to its checkpoint's frames)."""
         if self._file is None or not self._file.id.valid:
             return
         try:
@@ -167,6 +173,11 @@ class _Column:
         self.memory = h5py.h5s.create_simple((1,) + self.shape)
         self.count = (1,) + self.shape
         self.zeros = (0,) * len(self.shape)
+
+    def truncate(self, n: int) -> None:
+        """Keep the first ``n`` rows (a frame half written is dropped)."""
+        if self.dsid.shape[0] > n:
+            self.dsid.set_extent((n,) + self.shape)
 
     def append(self, i: int, value) -> None:
         """Grow the dataset to ``i + 1`` rows and write ``value`` as row ``i``."""
