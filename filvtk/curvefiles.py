@@ -11,13 +11,13 @@ from __future__ import annotations
 
 import io
 import re
-from contextlib import redirect_stderr, redirect_stdout
+from contextlib import contextmanager, redirect_stderr, redirect_stdout
 from pathlib import Path
 
 import numpy as np
 
 __all__ = ["CURVE_FORMATS", "POINT_LIST_SUFFIXES", "MAX_CURVE_FILE_BYTES", "read_polylines",
-           "read_point_list"]
+           "read_point_list", "vtk_quiet"]
 
 VTK_LINE, VTK_POLY_LINE = 3, 4
 #: suffixes of plain point lists (one point per line)
@@ -60,9 +60,22 @@ def _looks_like_vtk(path: Path) -> bool:
     return head.lstrip().startswith(b"<?xml") or b"<VTKFile" in head
 
 
+@contextmanager
+def vtk_quiet():
+    """VTK's warnings and errors not shown in the block (a damaged file: the caller's one-line
+    message, not VTK's log); the display as it was afterwards."""
+    from vtkmodules.vtkCommonCore import vtkObject
+
+    shown = vtkObject.GetGlobalWarningDisplay()
+    vtkObject.GlobalWarningDisplayOff()
+    try:
+        yield
+    finally:
+        vtkObject.SetGlobalWarningDisplay(shown)
+
+
 def _read_vtk(path: Path) -> tuple[np.ndarray, list[np.ndarray]]:
     from vtkmodules.util.numpy_support import vtk_to_numpy
-    from vtkmodules.vtkCommonCore import vtkObject
     from vtkmodules.vtkCommonDataModel import vtkPolyData, vtkUnstructuredGrid
     from vtkmodules.vtkIOLegacy import vtkGenericDataObjectReader
     from vtkmodules.vtkIOXML import vtkXMLPolyDataReader
@@ -72,12 +85,8 @@ def _read_vtk(path: Path) -> tuple[np.ndarray, list[np.ndarray]]:
     reader = vtkXMLPolyDataReader() if path.suffix.lower() == ".vtp" else \
         vtkGenericDataObjectReader()
     reader.SetFileName(str(path))
-    shown = vtkObject.GetGlobalWarningDisplay()
-    vtkObject.GlobalWarningDisplayOff()       # a damaged file: our message, not VTK's log
-    try:
+    with vtk_quiet():
         reader.Update()
-    finally:
-        vtkObject.SetGlobalWarningDisplay(shown)
     data = reader.GetOutputDataObject(0)
     if data is None or not hasattr(data, "GetNumberOfPoints") or not data.GetNumberOfPoints():
         raise ValueError("VTK read no points from it (damaged file?)")

@@ -329,13 +329,13 @@ def _item(items: list, index: str, name: str, dotted: str, value: object, ctx: C
 
 def _set(table: object, parts: list[str], value: object, dotted: str, ctx: Ctx) -> None:
     for k, part in enumerate(parts[:-1]):
-        where = ".".join(parts[:k]) or "the scene"
-        if isinstance(table, list) and _INDEX.fullmatch(part):
+        if _INDEX.fullmatch(part):                    # an item of a list of tables
+            where = ".".join(parts[:k]) or "the scene"
+            if not isinstance(table, list):
+                ctx.fail(dotted, value, f"{where} is not a list of tables ([[{where}]]): no "
+                         f"index {part} to set")
             table = _item(table, part, where, dotted, value, ctx)
             continue
-        if _INDEX.fullmatch(part):
-            ctx.fail(dotted, value, f"{where} is not a list of tables ([[{where}]]): no "
-                     f"index {part} to set")
         if not isinstance(table, dict):
             break
         table = table.setdefault(part, {})

@@ -133,6 +133,17 @@ def summary(fv: dict) -> dict:
             "max_link_change": float(np.max(np.abs(fv["link"] - fv["link"][0])))}
 
 
+def against(pe: dict, fv: dict, ours: dict, suffix: str) -> dict:
+    """A PyElastica run against one filvtk run (:func:`filvtk_run`, its :func:`summary`):
+    shape distance and the ratios of CPU, wall time and steps, keys ending in ``suffix``."""
+    s = pe["summary"]
+    return {f"shape_distance_to_filvtk{suffix}": aligned_distance(fv["X"][-1], pe["X"][-1]),
+            f"cpu_ratio_to_filvtk{suffix}":
+                s["cpu_s_per_time_unit"] / ours["cpu_s_per_time_unit"],
+            f"wall_ratio_to_filvtk{suffix}": s["s_per_time_unit"] / ours["wall_s_per_time_unit"],
+            f"steps_ratio_to_filvtk{suffix}": s["steps"] / fv["steps"]}
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--runs", default="out/bench/peers", help="PyElastica results")
@@ -161,16 +172,7 @@ def main(argv: list[str] | None = None) -> int:
                 "cpu_s_per_time_unit": s["cpu_s_per_time_unit"],
                 "t_writhe_2": s["t_writhe_2"], "t_writhe_2_5": s["t_writhe_2_5"],
                 "writhe_final": s["writhe_final"], "max_link_change": s["max_link_change"],
-                "shape_distance_to_filvtk": aligned_distance(fv["X"][-1], pe["X"][-1]),
-                "cpu_ratio_to_filvtk": s["cpu_s_per_time_unit"] / ours["cpu_s_per_time_unit"],
-                "wall_ratio_to_filvtk": s["s_per_time_unit"] / ours["wall_s_per_time_unit"],
-                "steps_ratio_to_filvtk": s["steps"] / fv["steps"],
-                "shape_distance_to_filvtk_largest_dt": aligned_distance(fl["X"][-1], pe["X"][-1]),
-                "cpu_ratio_to_filvtk_largest_dt":
-                    s["cpu_s_per_time_unit"] / largest["cpu_s_per_time_unit"],
-                "wall_ratio_to_filvtk_largest_dt":
-                    s["s_per_time_unit"] / largest["wall_s_per_time_unit"],
-                "steps_ratio_to_filvtk_largest_dt": s["steps"] / fl["steps"]}
+                **against(pe, fv, ours, ""), **against(pe, fl, largest, "_largest_dt")}
         report[example] = entry
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)

@@ -79,17 +79,13 @@ class RunData:
 def _read_frame(path: Path, folder: Path) -> pv.PolyData:
     """The ``.vtp`` of a frame; a one-line SceneError naming it when it is missing or damaged
     (VTK's own messages about a damaged file silenced: ours says it)."""
-    from vtkmodules.vtkCommonCore import vtkObject
+    from ..curvefiles import vtk_quiet
 
     again = f"re-run the scene into {folder} with --overwrite"
     if not path.is_file():
         raise SceneError(f"missing frame file: {again}", file=str(path))
-    shown = vtkObject.GetGlobalWarningDisplay()
-    vtkObject.GlobalWarningDisplayOff()
-    try:
+    with vtk_quiet():
         mesh = pv.read(path)
-    finally:
-        vtkObject.SetGlobalWarningDisplay(shown)
     if not mesh.n_points:
         raise SceneError(f"damaged frame file (VTK reads no points from it): {again}",
                          file=str(path))
