@@ -34,15 +34,19 @@ def _shown(value: object) -> str:
 
 
 class UnstableRun(RuntimeError):
-    """The run became unstable (exit code 3): names the simulated time and the quantity."""
+    """The run became unstable (exit code 3): names the simulated time and the quantity.
 
-    def __init__(self, time: float, quantity: str, detail: str = ""):
-        self.time, self.quantity, self.detail = time, quantity, detail
-        tail = f": {detail}" if detail else ""
+    ``detail`` says what went wrong, ``advice`` what to change when a run goes wrong there (the
+    end of the message); a failure of the initial state is reported without the advice, which
+    is for a run that was stepping (:meth:`filvtk.simulation.Simulation._start_error`)."""
+
+    def __init__(self, time: float, quantity: str, detail: str = "", advice: str = ""):
+        self.time, self.quantity, self.detail, self.advice = time, quantity, detail, advice
+        tail = "".join(f": {part}" for part in (detail, advice) if part)
         super().__init__(f"unstable at t = {time:.6g}: {quantity}{tail}")
 
     def __reduce__(self):
-        return (type(self), (self.time, self.quantity, self.detail))
+        return (type(self), (self.time, self.quantity, self.detail, self.advice))
 
 
 class RunEnded(Exception):

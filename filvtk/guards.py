@@ -43,7 +43,8 @@ from .errors import UnstableRun
 __all__ = ["Invariant", "Guard", "CLOSURE_LIMIT", "LINK_TOLERANCE", "ENERGY_TOLERANCE",
            "LENGTH_TOLERANCE", "BENDING_TOLERANCE", "CLOSURE", "LINK_WITH_CONTACT",
            "LINK_THROUGH_CROSSINGS", "ENERGY_DISSIPATES", "BENDING_BOUND", "LENGTH_SHORTENS",
-           "with_effect", "without_effect", "without_effects", "conservative"]
+           "with_effect", "without_effect", "without_effects", "conservative", "UNRESOLVED",
+           "STEP_TOO_LARGE"]
 
 RULES = ("at_most", "at_least", "conserved", "non_increasing")
 
@@ -70,7 +71,9 @@ class Invariant:
     quantity : the diagnostic's name (as in the csv, without a filament suffix)
     rule : one of ``at_most``, ``at_least``, ``conserved``, ``non_increasing`` (module
         docstring)
-    meaning : why a violation is a wrong answer, and what to do (the end of the message)
+    meaning : why a violation is a wrong answer
+    advice : what to change when a run breaks it (the end of the message; not said when the
+        initial state breaks it)
     tolerance : the rule's tolerance
     limit : the bound of ``at_most`` / ``at_least``: a number, or a function of the model
     modulo : ``conserved`` up to multiples of this
@@ -81,6 +84,7 @@ class Invariant:
     quantity: str
     rule: str
     meaning: str
+    advice: str = ""
     tolerance: float = 0.0
     limit: float | Callable | None = None
     modulo: float | None = None
@@ -118,32 +122,33 @@ def conservative(model) -> bool:
 
 
 # --- the invariants the built-in models declare -------------------------------------------------
+#: the advice of an invariant that a run under-resolved in time or space breaks
+UNRESOLVED = "the solution is no longer resolved; reduce time.dt or increase grid.points"
+#: the advice of an invariant that too large a time step breaks
+STEP_TOO_LARGE = "the time step is too large for this scene; reduce time.dt"
+
 CLOSURE = Invariant(
-    "closure_error", "at_most", limit=CLOSURE_LIMIT,
-    meaning="the curve rebuilt from its curvatures no longer closes: the solution is no longer "
-            "resolved; reduce time.dt or increase grid.points")
+    "closure_error", "at_most", limit=CLOSURE_LIMIT, advice=UNRESOLVED,
+    meaning="the curve rebuilt from its curvatures no longer closes")
 LINK_WITH_CONTACT = Invariant(
     "link", "conserved", tolerance=LINK_TOLERANCE, when=with_effect("contact"),
     meaning="Lk = Tw + Wr changes only when strands pass through each other, which contact "
-            "forbids: the solution is no longer resolved; reduce time.dt or increase "
-            "grid.points")
+            "forbids", advice=UNRESOLVED)
 LINK_THROUGH_CROSSINGS = Invariant(
     "link", "conserved", tolerance=LINK_TOLERANCE, modulo=2.0, when=without_effect("contact"),
-    meaning="Lk = Tw + Wr changes only by 2 where the curve passes through itself: the "
-            "solution is no longer resolved; reduce time.dt or increase grid.points")
+    meaning="Lk = Tw + Wr changes only by 2 where the curve passes through itself",
+    advice=UNRESOLVED)
 ENERGY_DISSIPATES = Invariant(
     "energy", "non_increasing", tolerance=ENERGY_TOLERANCE, when=conservative,
-    meaning="the overdamped rod only dissipates energy: the time step is too large for this "
-            "scene; reduce time.dt")
+    meaning="the overdamped rod only dissipates energy", advice=STEP_TOO_LARGE)
 BENDING_BOUND = Invariant(
     "elastic_energy", "at_least", tolerance=BENDING_TOLERANCE,
     limit=lambda rod: 2.0 * math.pi**2 * rod.A / rod.length,
-    meaning="below the least bending energy 2 pi^2 A / L of any closed curve of this length: "
-            "the solution is wrong; reduce time.dt or increase grid.points")
+    meaning="below the least bending energy 2 pi^2 A / L of any closed curve of this length",
+    advice="the solution is wrong; reduce time.dt or increase grid.points")
 LENGTH_SHORTENS = Invariant(
     "length", "non_increasing", tolerance=LENGTH_TOLERANCE, when=without_effects,
-    meaning="motion by curvature only shortens a curve: the time step is too large for this "
-            "scene; reduce time.dt")
+    meaning="motion by curvature only shortens a curve", advice=STEP_TOO_LARGE)
 
 
 # --- the guard ----------------------------------------------------------------------------------
@@ -219,12 +224,15 @@ class Guard:
             for col, v in ((c, v) for n, c, v in values if n == name):
                 broken = self._broken(check, col, v)
                 if broken:
-                    raise UnstableRun(frame.time, broken, check.invariant.meaning)
+                    raise UnstableRun(frame.time, broken, check.invariant.meaning,
+                                      check.invariant.advice)
         self._update(values)
 
     def _broken(self, check: _Check, col: str, v: float) -> str | None:
         """What is wrong with value ``v`` of column ``col`` (None: nothing)."""
         inv, limit = check.invariant, check.limit
+        if not math.isfinite(v):
+            return f"{col} = {v:g} is not a number" if math.isnan(v) else f"{col} = {v:g}"
         if inv.rule == "at_most":
             return None if v <= limit else f"{col} = {v:.3g} > {limit:g}"
         if inv.rule == "at_least":

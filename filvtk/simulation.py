@@ -32,10 +32,12 @@ from .timesteppers.variable_step import TOLERANCE_NOT_MET
 def validate(scene) -> Simulation:
     """Everything :func:`run` does before it writes anything (``filvtk validate``): read and
     resample the curves, check their resolution and the memory, build the model and its
-    effects, evaluate the initial right-hand side, check the initial state, and take the first
-    block of steps on a copy (:meth:`Simulation.check_first_steps`).  Every user error is a
-    SceneError; the Simulation returned has not stepped."""
+    effects, evaluate the initial right-hand side, check the initial state and its first frame
+    (:meth:`Simulation.check_initial_frame`), and take the first block of steps on a copy
+    (:meth:`Simulation.check_first_steps`).  Every user error is a SceneError; the Simulation
+    returned has not stepped."""
     sim = Simulation(scene, progress=False)
+    sim.check_initial_frame()
     sim.check_first_steps()
     return sim
 
@@ -244,11 +246,25 @@ class Simulation:
             raise self._start_error(err) from None
 
     def _start_error(self, err: UnstableRun | RunEnded) -> SceneError:
+        """The SceneError of an initial state that fails a check: what failed, without the
+        advice for a run that was stepping (:attr:`UnstableRun.advice`)."""
         detail = err.detail if isinstance(err, UnstableRun) else str(err)
         what = err.quantity if isinstance(err, UnstableRun) else "the physics ends it"
-        return SceneError(f"the initial state fails the model's check ({what}: {detail}); "
-                          "fix the initial curve or the parameters", self.scene.path,
+        said = f"{what}: {detail}" if detail else what
+        return SceneError(f"the initial state fails the model's check ({said}); fix the "
+                          "initial curve or the parameters", self.scene.path,
                           "filament", Shown(f"<{len(self.scene.filaments)} filament(s)>"))
+
+    def check_initial_frame(self) -> None:
+        """The model's invariants on the initial frame with all its diagnostics computed (the
+        O(N^2) ones too, which :func:`run` leaves to its writer): a SceneError, as from the
+        run's first frame, when the initial state breaks one (e.g. two rods that touch: their
+        linking number is not a number)."""
+        try:
+            with np.errstate(all="ignore"):
+                self.guard.copy().check(self.frame(resolve=True))
+        except UnstableRun as err:
+            raise self._start_error(err) from None
 
     def _first_step_error(self, err: UnstableRun) -> SceneError:
         dt = f"time.dt_initial = {self.scene.time.dt_initial:g}" if self.adaptive else \

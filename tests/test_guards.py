@@ -71,7 +71,9 @@ def test_the_link_guard_stops_a_rod_whose_strands_pass_through_each_other(
     out = tmp_path / "out"
     code, line = _run(capsys, out, "grid.points=64", "time.end=3")
     assert code == 3 and "unstable at t = 1.4: link = " in line, line
-    assert f"more than {LINK_TOLERANCE:g}" in line and "pass through each other" in line
+    assert f"more than {LINK_TOLERANCE:g}" in line and "pass through each other, which " \
+        "contact forbids: the solution is no longer resolved; reduce time.dt or increase " \
+        "grid.points; " in line                     # the invariant's meaning, then its advice
     link = read_diagnostics_csv(out / "diagnostics.csv")["link"]
     assert len(link) == _frames_claimed(line) == 14
     assert abs(link - 5).max() < LINK_TOLERANCE
@@ -113,6 +115,25 @@ def test_at_most_and_at_least_and_nan():
         with pytest.raises(UnstableRun) as err:
             guard.check(_frame(0.2, **{"closure_error": 0.0, "elastic_energy": 3.1, **bad}))
         assert err.value.time == 0.2 and err.value.detail == "m"
+
+
+def test_a_value_that_is_not_a_number_is_said_so_with_the_advice_apart():
+    """NaN breaks every rule, at the first frame too, where nothing has drifted yet; the
+    advice is the message's end and travels apart (the initial state's error leaves it out),
+    also through pickling (the writer process sends it)."""
+    import pickle
+
+    guard = _guard(Invariant("link", "conserved", "Lk is conserved", advice="reduce time.dt",
+                             tolerance=0.1))
+    with pytest.raises(UnstableRun) as err:
+        guard.check(_frame(0.0, link=math.nan))
+    assert str(err.value) == "unstable at t = 0: link = nan is not a number: Lk is conserved: " \
+        "reduce time.dt"
+    back = pickle.loads(pickle.dumps(err.value))
+    assert (back.quantity, back.detail, back.advice) == ("link = nan is not a number",
+                                                         "Lk is conserved", "reduce time.dt")
+    assert str(back) == str(err.value)
+    assert str(UnstableRun(1.0, "q", advice="a")) == "unstable at t = 1: q: a"
 
 
 def test_conserved_with_and_without_modulo():

@@ -48,6 +48,17 @@ CASES = [
      '[effects.contact]\n', [], "filament", ["initial state", "self-contact"]),
     ("extinct_at_start", '[[filament]]\nshape = "circle"\nradius = 0.05\n' + SHORT, [],
      "filament", ["initial state", "shrunk to a point"]),
+    # two rods on one circle: their linking number is not a number, found in the first
+    # frame (by run's writer process); with contact, by the contact's check, said without
+    # the advice for a run that was stepping ("stiffen effects.contact or reduce time.dt")
+    ("coincident_rods", 'model = "kirchhoff"\n' + SHORT + CIRCLE + CIRCLE, [], "filament",
+     ["initial state fails the model's check (linking_0_1 = nan is not a number: the "
+      "linking number of two closed rods is an integer", "one passes through the other)); "
+      "fix the initial curve"]),
+    ("coincident_rods_in_contact", 'model = "kirchhoff"\n' + SHORT + CIRCLE + CIRCLE +
+     '[effects.contact]\n', [], "filament",
+     ["initial state fails the model's check (contact: strands came within 0.00 grid "
+      "spacings); fix the initial curve or the parameters"]),
     ("coincident_vortices", 'model = "vortex"\n' + SHORT + CIRCLE + CIRCLE +
      '[effects]\ninteraction = "kmd"\n', [], "filament", ["initial state", "collapsed"]),
     ("first_step_fails", "clover.toml", ["filament.0.twist.total=30", "grid.points=128"],

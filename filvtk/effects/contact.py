@@ -235,7 +235,7 @@ class ContactForce(Effect):
         if contribution is not None and contribution.min_distance < 0.5 * self.ds:
             raise UnstableRun(t, "self-contact" if self.rods == 1 else "contact",
                               f"strands came within "
-                              f"{contribution.min_distance / self.ds:.2f} grid spacings: "
+                              f"{contribution.min_distance / self.ds:.2f} grid spacings",
                               "stiffen effects.contact or reduce time.dt")
 
     def __init__(self, contact, n: int, length, skin: float = 0.15):

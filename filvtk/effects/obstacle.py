@@ -140,6 +140,6 @@ class Obstacle(Effect):
         """A rod's centreline on the wrong side of the surface: the push did not hold it."""
         if self.closest < 0.0:
             raise UnstableRun(t, f"obstacle ({self.kind})", f"a rod's centreline passed "
-                              f"{-self.closest:.3g} through the surface: raise its stiffness "
+                              f"{-self.closest:.3g} through the surface", "raise its stiffness "
                               "(the push holds a pressing force up to stiffness * range per "
                               "unit length) or reduce time.dt")

@@ -292,14 +292,12 @@ def linking_invariants(nf: int) -> tuple:
         out.append(guards.Invariant(
             name, "conserved", tolerance=guards.LINK_TOLERANCE, when=guards.with_effect("contact"),
             meaning="the linking number of two rods changes only when one passes through the "
-                    "other, which contact forbids: the solution is no longer resolved; reduce "
-                    "time.dt or increase grid.points"))
+                    "other, which contact forbids", advice=guards.UNRESOLVED))
         out.append(guards.Invariant(
             name, "conserved", tolerance=guards.LINK_TOLERANCE, modulo=1.0,
             when=guards.without_effect("contact"),
             meaning="the linking number of two closed rods is an integer (it changes by 1 where "
-                    "one passes through the other): the solution is no longer resolved; reduce "
-                    "time.dt or increase grid.points"))
+                    "one passes through the other)", advice=guards.UNRESOLVED))
     return tuple(out)
 
 

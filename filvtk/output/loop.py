@@ -48,6 +48,8 @@ def write_frames(sim, writer, ckpt: Path, resume_time: float | None) -> tuple[in
             if sim.stopped:
                 output.checkpoint(ckpt, sim.state_dict(), sim.output_time)
     except (UnstableRun, OutputError) as err:
+        if isinstance(err, UnstableRun) and steps0 == 0 and err.time == 0.0:
+            raise sim._start_error(err) from None     # the writer's guard on the first frame
         err.output = output.status
         err.output_error = getattr(output, "close_error", None)
         raise
