@@ -4,7 +4,8 @@ Exit codes: 0 success, 2 bad input (one line on stderr, no traceback), 3 unstabl
 frame that breaks the model's invariants), 4 the output could not be written (a full disk, a
 permission, an I/O error, the background writer died: one line naming the file and the error),
 130 stopped by SIGINT/SIGTERM (``run``: cleanly, between steps, with a checkpoint) or
-interrupted.  ``--events`` writes one JSON line per event (:class:`filvtk.events.EventStream`).
+interrupted (``render`` takes SIGTERM as SIGINT: the movie's temporary file goes).
+``--events`` writes one JSON line per event (:class:`filvtk.events.EventStream`).
 ``filvtk sweep``: 0 when every point ran (each point's own outcome is in sweep.csv), 1 when
 dask.distributed is missing.
 """
@@ -223,8 +224,26 @@ def _add_look_options(p) -> None:
                    help="background colour, a name or #rrggbb (default: #4b525d, a mid grey)")
 
 
+@contextlib.contextmanager
+def _terminate_interrupts():
+    """SIGTERM interrupts as Ctrl-C does (a KeyboardInterrupt: exit 130, "interrupted"), so
+    that a command killed politely removes its temporary files (a movie being written) instead
+    of ending where it stands.  The main thread only (where Python handles signals)."""
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.signal(signal.SIGTERM, signal.default_int_handler)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
 def cmd_render(args) -> int:
-    return _with_events(_render, args)
+    with _terminate_interrupts():
+        return _with_events(_render, args)
 
 
 def _render(args, events) -> int:

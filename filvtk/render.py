@@ -106,6 +106,18 @@ def check_field(mesh: pv.PolyData, name: str, where: str | None = None) -> None:
                          file=where, key="--field", value=name)
 
 
+def _frame_with(data: RunData, i: int, field: str, tube: bool) -> pv.PolyData:
+    """Frame ``i`` of the series, which must have ``field`` as frame 0 has (a one-line
+    SceneError naming the frame's file otherwise: a folder mixed or edited by hand)."""
+    frame = data.load_frame(i, tube=tube)
+    if _field_key(field) not in field_names(frame):
+        path = (data.tube_files if tube else data.centerline_files)[i]
+        raise SceneError(f"this frame has no such point array (frame 0 has it): re-run the "
+                         f"scene into {data.path} with --overwrite", file=str(path),
+                         key="--field", value=field)
+    return frame
+
+
 def field_values(mesh: pv.PolyData, name: str) -> np.ndarray:
     """The values a field is coloured by: the array itself, or the length of a vector array."""
     a = np.asarray(mesh.point_data[_field_key(name)], dtype=np.float64)
@@ -183,7 +195,7 @@ def series_values(data: RunData, field: str, tube: bool = True) -> np.ndarray:
     per file list)."""
     key = (*_series_key(data, tube), field)
     if key not in _VALUES_CACHE:
-        parts = [field_values(data.load_frame(i, tube=tube), field)
+        parts = [field_values(_frame_with(data, i, field, tube), field)
                  for i in range(data.n_frames)]
         values = np.concatenate(parts)
         _VALUES_CACHE.clear()
@@ -292,7 +304,7 @@ class SeriesView:
             self.frame_camera()
 
     def _load(self, i: int) -> None:
-        frame = self.data.load_frame(i, tube=self.tube)
+        frame = _frame_with(self.data, i, self.field, self.tube)
         values = field_values(frame, self.field)
         self.mesh.copy_from(frame)
         self.mesh.point_data[VALUES] = values

@@ -9,8 +9,10 @@ from __future__ import annotations
 
 import math
 import shutil
+import signal
 import subprocess
 import sys
+import time
 
 import imageio.v2 as imageio
 import numpy as np
@@ -380,6 +382,43 @@ def test_render_writes_a_gif_that_reads_back(circle_run, tmp_path):
     assert frames[0].shape[:2] == (64, 96)
     assert np.abs(frames[-1].astype(float) - frames[0].astype(float)).mean() > 1.0
     assert imageio.get_reader(gif).get_meta_data()["duration"] == 100      # 1/fps in ms
+
+
+def test_sigterm_during_a_render_leaves_neither_movie_nor_temporary_file(circle_run, tmp_path):
+    """SIGTERM while the mp4 is being written (its temporary file begun): the render stops as
+    Ctrl-C stops it, exit 130 and one line, and removes the temporary file; no movie."""
+    need("egl")
+    movie = tmp_path / "m.mp4"
+    proc = subprocess.Popen([sys.executable, "-m", "filvtk", "render", str(circle_run),
+                             "--movie", str(movie), "--size", "1280x720", "--quiet"],
+                            stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 120
+    while not temp_files(tmp_path) and proc.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.002)
+    assert proc.poll() is None, "the render ended before its movie was begun"
+    proc.send_signal(signal.SIGTERM)
+    err = proc.communicate(timeout=60)[1]
+    assert (proc.returncode, err.strip()) == (130, "filvtk: interrupted"), err
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_a_later_frame_without_the_field_is_named(circle_run, tmp_path, capsys):
+    """A folder edited by hand: frame 7's tube has lost the curvature array that frame 0 has.
+    One line naming that file and --field (was a KeyError traceback); no movie."""
+    need("egl")
+    run = tmp_path / "run"
+    shutil.copytree(circle_run, run)
+    frame = read_run(run).tube_files[7]
+    mesh = read_run(run).load_frame(7, tube=True)
+    del mesh.point_data["curvature"]
+    mesh.save(frame)
+    movie = tmp_path / "m.mp4"
+    assert main(["render", str(run), "--movie", str(movie), "--quiet"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err == (f"filvtk: error: {frame}: --field = 'curvature': this frame has no such "
+                   f"point array (frame 0 has it): re-run the scene into {run} with "
+                   "--overwrite"), err
+    assert not movie.exists() and not temp_files(tmp_path)
 
 
 @pytest.mark.parametrize("option, value, message", [
