@@ -18,7 +18,7 @@ import copy
 import math
 import re
 import sys
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from pathlib import Path
 
 from . import timesteppers as _timesteppers
@@ -45,7 +45,7 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover - Python 3.10
     import tomli as tomllib
 
-__all__ = ["Scene", "FilamentSpec", "Output", "load_scene", "scene_from_dict",
+__all__ = ["Scene", "FilamentSpec", "Output", "load_scene", "scene_from_dict", "check_made",
            "parse_overrides", "to_toml", "COMMON", "FILAMENT", "SCHEMES", "FORMATS"]
 
 #: the schemes a scene names (sbdf1..4, cnab2, mcnab2, cnlf, rk4); their variable-step versions
@@ -464,6 +464,24 @@ def scene_from_dict(data: dict, source: str = "<dict>",
     raw = copy.deepcopy(data)
     apply_overrides(raw, overrides or {}, ctx)
     return _build(raw, ctx, None, None)
+
+
+def check_made(scene: Scene) -> None:
+    """A TypeError unless ``scene`` is what :func:`scene_from_dict` makes of its own resolved
+    ``data`` (as every Scene that :func:`load_scene` or :func:`scene_from_dict` made is): a
+    Scene built by hand, or changed with ``dataclasses.replace``, can disagree with its data,
+    and a run would then step with the one and write the other into scene.toml (0.3 ms)."""
+    how = ("a scene is made by filvtk.load_scene(path, overrides={'time.dt': ...}) or "
+           "filvtk.scene.scene_from_dict(data, overrides=...), and changed by their overrides")
+    try:
+        again = scene_from_dict(scene.data, scene.path or "<scene>")
+    except SceneError as err:
+        raise TypeError(f"this Scene's data is not a valid scene ({err}); {how}") from None
+    if again != scene:
+        differ = [f.name for f in fields(Scene) if f.compare and
+                  getattr(again, f.name) != getattr(scene, f.name)]
+        raise TypeError(f"this Scene disagrees with its resolved data in {', '.join(differ)} "
+                        f"(a Scene built by hand or by dataclasses.replace); {how}")
 
 
 def _read_text(p: Path, ctx: Ctx) -> str:

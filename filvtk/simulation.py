@@ -23,7 +23,7 @@ from .events import Dispatch, ProgressBar
 from .frame import Frame
 from .guards import Guard
 from .models.base import CHECK_EVERY
-from .scene import Scene
+from .scene import Scene, check_made
 from .schema import Shown
 from .timesteppers import Stepper, variable_step_of
 from .timesteppers.variable_step import TOLERANCE_NOT_MET
@@ -154,6 +154,7 @@ class Simulation:
         if not isinstance(scene, Scene):
             raise TypeError(f"Simulation takes a Scene (filvtk.load_scene(path)), not "
                             f"{type(scene).__name__}")
+        check_made(scene)
         self.scene = scene
         self.adaptive = scene.adaptive
         self.dt = scene.dt             # adaptive: the largest step (the current one: stepper.dt)

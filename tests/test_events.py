@@ -334,6 +334,26 @@ def test_a_simulation_takes_a_scene_and_advances_to_a_step_number():
     assert sim.advance(3.0) and sim.step == 3                  # a float that is a whole number
 
 
+def test_a_scene_that_disagrees_with_its_data_is_refused(tmp_path):
+    """dataclasses.replace(scene, dt=...) steps at the new dt but scene.toml, the checkpoint's
+    key and to_toml() keep the old one: a silent wrong answer, now a TypeError saying how a
+    scene is changed; a hand-built Scene (its data not a valid scene) too."""
+    import dataclasses
+
+    scene = filvtk.load_scene(EXAMPLES / "shrinking_circle.toml")
+    changed = dataclasses.replace(scene, dt=scene.dt / 2)
+    for bad, says in ((changed, "disagrees with its resolved data in dt"),
+                      (dataclasses.replace(scene, points=64, end=scene.end / 2), "in points, end"),
+                      (filvtk.Scene(points=64), "data is not a valid scene")):
+        with pytest.raises(TypeError, match=says) as err:
+            filvtk.run(bad, tmp_path / "out")
+        assert "overrides" in str(err.value)
+    assert not (tmp_path / "out").exists()
+    right = filvtk.load_scene(EXAMPLES / "shrinking_circle.toml",
+                              overrides={"time.dt": scene.dt / 2})
+    assert Simulation(right, progress=False).dt == changed.dt
+
+
 def test_stop_request_on_signals_first_stops_second_interrupts():
     """The first signal only requests the stop; a second SIGINT raises KeyboardInterrupt; the
     handlers before are back afterwards; a second SIGTERM ends the process (in a child)."""
