@@ -43,3 +43,8 @@ def __getattr__(name):
         module, attr = _API[name]
         return getattr(importlib.import_module(module), attr)
     raise AttributeError(f"module 'filvtk' has no attribute {name!r}")
+
+
+def __dir__():
+    """The public names too (they are attributes only once used): for tab completion."""
+    return sorted({*globals(), *__all__})

@@ -262,3 +262,16 @@ def test_a_run_with_its_output_imports_no_xml_sax_urllib_ssl_or_h5py(tmp_path):
     code, loaded = json.loads(out.splitlines()[-1])
     assert code == 0 and (tmp_path / "run" / "tube.pvd").is_file()
     assert (tmp_path / "run" / "state.h5").is_file() and loaded == []
+
+
+def test_dir_of_the_package_lists_the_lazy_public_names_without_importing_them():
+    """Tab completion (IPython, Jupyter) sees the public API; listing it imports nothing."""
+    code = ("import json, sys, filvtk; names = dir(filvtk); "
+            "print(json.dumps([names, 'filvtk.simulation' in sys.modules]))")
+    out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True,
+                         check=True).stdout
+    names, imported = json.loads(out)
+    import filvtk
+
+    assert set(filvtk.__all__) <= set(names) and "__version__" in names
+    assert not imported
