@@ -190,6 +190,7 @@ class Simulation:
         self.wall_time = 0.0
         self._events = None          # the Dispatch of the frames() call under way
         self._frame_step = -1        # the step of the last frame frames() yielded
+        self._owed = None            # the step of a frame whose callbacks raised, not yielded
         self._check_start()
         every = self.model.check_interval(self.stepper.u, self.current_dt) \
             if hasattr(self.model, "check_interval") else CHECK_EVERY
@@ -440,8 +441,9 @@ class Simulation:
         with np.errstate(all="ignore"):      # a frame that overflowed: the guard reports it
             frame = self.frame(resolve)
         self.guard.check(frame)
-        self._frame_step = self.step
+        self._owed = self.step               # a callback that raises: frames() yields it again
         self._events.frame(frame)
+        self._frame_step, self._owed = self.step, None
         return frame
 
     def frames(self, resolve: bool = True):
@@ -456,7 +458,8 @@ class Simulation:
         Stops early (with ``self.message`` set) when the physics ends the run (e.g.
         extinction).  When the stop request stops it, the frame of the state reached is yielded
         last (unless it is the last one yielded already) and :attr:`stopped` is True; calling
-        frames() again continues from there.
+        frames() again continues from there.  A frame whose ``on_frame`` callback raised is
+        not counted as yielded: the next frames() call yields it first.
         """
         self.stopped = False
         self._events = events = self._dispatch(bar=True)
@@ -464,9 +467,10 @@ class Simulation:
         start = _time.perf_counter()
         status, note = "closed", ""
         try:
-            if self.step == 0 and self._frame_step != 0:
-                self.model.check(0.0, self.stepper.u, self.current_dt)
-                yield self._yield(resolve)
+            if self.step in (0, self._owed) and self._frame_step != self.step:
+                if self.step == 0:
+                    self.model.check(0.0, self.stepper.u, self.current_dt)
+                yield self._yield(resolve)       # frame 0, or one a callback failed on
             while not self.done:
                 first = self.step == 0
                 try:

@@ -80,6 +80,26 @@ def test_callbacks_in_order_with_a_frame_event_per_frame():
     assert last.eta == 0.0 and rec.calls[-1][1].step == sim.total_steps
 
 
+def test_a_frame_whose_callback_raised_comes_again():
+    """on_frame raises once, on the second frame: the consumer catches it and iterates again;
+    that frame comes first (it was lost), then the others, each once."""
+    failed = []
+
+    class FailsOnce:
+        def on_frame(self, frame):
+            if frame.step > 0 and not failed:
+                failed.append(frame.time)
+                raise RuntimeError("a callback's bug")
+
+    sim = Simulation(flow(), progress=False, callbacks=[FailsOnce()])
+    got = []
+    with pytest.raises(RuntimeError, match="a callback's bug"):
+        got.extend(f.time for f in sim.frames())
+    got.extend(f.time for f in sim.frames())
+    every = [f.time for f in Simulation(flow(), progress=False).frames()]
+    assert failed == [every[1]] and got == every
+
+
 def test_callbacks_need_only_the_hooks_they_use():
     """A plain object with one hook works; Callback's no-op hooks are not even called."""
     seen = []
