@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from . import jit
-from .errors import RunEnded, SceneError, UnstableRun
+from .errors import OutputError, RunEnded, SceneError, UnstableRun
 from .events import Dispatch, ProgressBar
 from .frame import Frame
 from .guards import Guard
@@ -592,6 +592,12 @@ def run(scene, out: str | Path, resume: bool = False, progress: bool | None = No
         written, steps0 = write_frames(sim, writer, ckpt, resume_time)
     except SceneError:                            # the first steps failed: a bad scene
         if not resume:
+            remove_run(out, created)
+        raise
+    except (UnstableRun, OutputError):            # the frames so far stay (the message says)
+        raise
+    except BaseException:                         # e.g. a callback's error before frame 0:
+        if not resume and not ckpt.is_file():     # nothing to resume, so take back the folder
             remove_run(out, created)
         raise
     return RunResult(out, written, sim.step - steps0, sim.time, sim.wall_time, sim.message,

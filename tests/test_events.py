@@ -100,6 +100,26 @@ def test_a_frame_whose_callback_raised_comes_again():
     assert failed == [every[1]] and got == every
 
 
+def test_a_callback_that_fails_before_the_first_frame_leaves_no_half_folder(tmp_path):
+    """on_start raises: run() raises it and takes back the folder it began (scene.toml, an
+    empty csv, the .pvd files, the lock), which could neither be resumed (no checkpoint) nor
+    run into again without overwrite; the same run then goes into that folder."""
+    class Broken:
+        def on_start(self, progress):
+            raise RuntimeError("a callback's bug")
+
+    out = tmp_path / "run"
+    with pytest.raises(RuntimeError, match="a callback's bug"):
+        filvtk.run(flow(), out, progress=False, callbacks=[Broken()])
+    assert not out.exists()
+    out.mkdir()
+    (out / "mine.txt").write_text("kept")
+    with pytest.raises(RuntimeError, match="a callback's bug"):
+        filvtk.run(flow(), out, progress=False, callbacks=[Broken()])
+    assert not (out / "scene.toml").exists() and (out / "mine.txt").read_text() == "kept"
+    assert filvtk.run(flow(), out, progress=False).frames > 1      # no --overwrite needed
+
+
 def test_callbacks_need_only_the_hooks_they_use():
     """A plain object with one hook works; Callback's no-op hooks are not even called."""
     seen = []
