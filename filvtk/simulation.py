@@ -581,6 +581,11 @@ def run(scene, out: str | Path, resume: bool = False, progress: bool | None = No
         state, resume_time = load_checkpoint(ckpt)
         keep = state.get("frames")
         sim.load_state(state, str(ckpt))
+        if scene.end < resume_time * (1.0 - 1e-12):    # its files would say one end, hold another
+            raise SceneError(f"the run in {out} is at t = {resume_time:g} already, past this "
+                             f"end: give a time.end of at least {resume_time:g} to continue it "
+                             "(or --overwrite to run it afresh)", scene.path, "time.end",
+                             scene.end)
     created = not out.exists()
     writer = OutputWriter(out, scene.to_toml(), formats=scene.output.formats,
                           tube_radius=scene.output.tube_radius,

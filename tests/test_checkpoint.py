@@ -94,3 +94,26 @@ def test_an_unreadable_checkpoint_is_a_scene_error(tmp_path, content):
     with pytest.raises(SceneError) as err:
         load_checkpoint(path)
     assert err.value.key == "--resume" and str(path) in str(err.value)
+
+
+def test_a_resume_to_an_end_before_the_checkpoint_is_refused(tmp_path):
+    """Resumed with a time.end the run has passed, it ended "ok" with 0 steps and rewrote
+    scene.toml to that end while the frames, state.h5 and the checkpoint went further; now a
+    SceneError naming time.end, the folder untouched.  A later end continues the run."""
+    import filvtk
+    from conftest import EXAMPLES
+    from filvtk.output import read_run
+
+    def scene(end):
+        return filvtk.load_scene(EXAMPLES / "shrinking_circle.toml", overrides={"time.end": end})
+
+    out = tmp_path / "run"
+    filvtk.run(scene(0.03), out, progress=False)
+    before = (out / "scene.toml").read_text()
+    with pytest.raises(SceneError, match="time.end = 0.01: the run in .* is at t = 0.03 "
+                                         "already, past this end"):
+        filvtk.run(scene(0.01), out, resume=True, progress=False)
+    assert (out / "scene.toml").read_text() == before
+    assert filvtk.run(scene(0.03), out, resume=True, progress=False).steps == 0
+    assert filvtk.run(scene(0.05), out, resume=True, progress=False).frames == 2
+    assert read_run(out).times[-1] == pytest.approx(0.05)
