@@ -597,6 +597,42 @@ def test_read_run_rejects_other_folders(tmp_path):
         read_run(tmp_path / "h5only").load_frame(0)
 
 
+def test_read_run_keeps_to_the_folder_and_its_frames(tmp_path):
+    """A .pvd entry that points out of the folder (the dashboard would show a file outside
+    its --data), csv rows without frame files (an IndexError in the dashboard), times out of
+    order: each a SceneError naming the file, or (the rows) cut to the frames there are."""
+    write_run(tmp_path / "run")
+    run = tmp_path / "run"
+    csv = run / "diagnostics.csv"
+    text = csv.read_text()
+    last = text.strip().splitlines()[-1]
+    csv.write_text(text + last + "\n" + last + "\n")          # two rows without frame files
+    data = read_run(run)
+    assert data.n_frames == len(TIMES) == len(data.centerline_files)
+    assert all(len(v) == len(TIMES) for v in data.diagnostics.values())
+    lines = text.strip().splitlines()
+    csv.write_text("\n".join([lines[0], *reversed(lines[1:])]) + "\n")
+    with pytest.raises(SceneError, match="diagnostics.csv: damaged or foreign file: its times "
+                                         "are not in order"):
+        read_run(run)
+    csv.write_text(text)
+    outside = tmp_path / "secret.vtp"
+    outside.write_bytes((run / "centerline" / "centerline_000000.vtp").read_bytes())
+    pvd = run / "centerline.pvd"
+    pvd.write_text(pvd.read_text().replace('file="centerline/centerline_000001.vtp"',
+                                           'file="../secret.vtp"'))
+    with pytest.raises(SceneError, match="centerline.pvd: damaged or foreign file: its frame "
+                                         "file ../secret.vtp is outside the folder"):
+        read_run(run)
+    write_run(tmp_path / "run2")
+    good = read_run(tmp_path / "run2")
+    for bad in (1.0, "1", None, True):
+        with pytest.raises(TypeError, match="frame index"):
+            good.load_frame(bad)
+    with pytest.raises(ValueError, match="a finite number"):
+        good.frame_index(float("nan"))
+
+
 # --------------------------------------------------------------------------- ParaView 5.11
 PVSCRIPT = textwrap.dedent("""
     import inspect, sys

@@ -7,6 +7,7 @@ frame list is cut to the frames that the csv (written last for each frame) alrea
 
 from __future__ import annotations
 
+import math
 import os
 from contextlib import contextmanager
 from dataclasses import dataclass, field
@@ -53,6 +54,8 @@ class RunData:
         """Index of the frame nearest to simulated time ``time``."""
         if not self.n_frames:
             raise IndexError(f"{self.path} holds no frames yet")
+        if not isinstance(time, (int, float, np.number)) or not math.isfinite(time):
+            raise ValueError(f"frame_index(time): time is a finite number, not {time!r}")
         return int(np.argmin(np.abs(self.times - time)))
 
     def load_frame(self, i: int, tube: bool = False) -> pv.PolyData:
@@ -66,6 +69,8 @@ class RunData:
         IndexError
             when there is no frame ``i``.
         """
+        if isinstance(i, bool) or not isinstance(i, (int, np.integer)):
+            raise TypeError(f"load_frame(i): i is a frame index (an int), not {i!r}")
         files = self.tube_files if tube else self.centerline_files
         if not files:
             kind = "tube" if tube else "centerline"
@@ -98,6 +103,11 @@ def _series(folder: Path, name: str) -> tuple[np.ndarray, list[Path]]:
         return np.zeros(0), []
     with _damaged(pvd):
         entries = read_pvd(pvd)
+    inside = folder.resolve()
+    for _, f in entries:                     # a run's frames are in its folder, nowhere else
+        if not (folder / f).resolve().is_relative_to(inside):
+            raise SceneError(f"damaged or foreign file: its frame file {f} is outside the "
+                             "folder", file=str(pvd))
     return np.array([t for t, _ in entries]), [folder / f for _, f in entries]
 
 
@@ -142,9 +152,14 @@ def read_run(out_dir: str | os.PathLike) -> RunData:
     pvd_times, centerline = _series(folder, "centerline")
     _, tube = _series(folder, "tube")
     times = table.get("time", pvd_times)
+    if np.any(np.diff(times) < 0):
+        raise SceneError("damaged or foreign file: its times are not in order",
+                         file=str(csv if table else folder / "centerline.pvd"))
     if not table:
         table = {"time": times}
-    n = len(times)
+    n = len(times) if not centerline else min(len(times), len(centerline))
+    if n < len(times):                       # rows without frame files (a live run's next)
+        times, table = times[:n], {k: v[:n] for k, v in table.items()}
     state = folder / "state.h5"
     return RunData(folder, scene_text, np.asarray(times, dtype=float), table,
                    centerline[:n], tube[:n], state if state.exists() else None)
