@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -67,5 +68,13 @@ class Frame:
         """
         from .mesh import centerline_mesh, tube_mesh
 
+        if tube:                             # as output.tube.radius and .sides allow them
+            if isinstance(radius, bool) or not isinstance(radius, (int, float, np.number)) \
+                    or not math.isfinite(radius) or radius <= 0:
+                raise ValueError(f"to_pyvista(radius=...): a number > 0, not {radius!r}")
+            if isinstance(sides, bool) or not isinstance(sides, (int, np.integer)) \
+                    or not 3 <= sides <= 256:
+                raise ValueError(f"to_pyvista(sides=...): an integer from 3 to 256, not "
+                                 f"{sides!r}")
         center = centerline_mesh(self)
         return (tube_mesh(center, self, radius, sides) if tube else center).to_pyvista()

@@ -14,7 +14,6 @@ effect.
 
 from __future__ import annotations
 
-import copy
 import math
 import re
 import sys
@@ -34,6 +33,7 @@ from .schema import (
     check_table,
     did_you_mean,
     freeze,
+    plain,
     positive,
     register_check,
 )
@@ -461,7 +461,7 @@ def scene_from_dict(data: dict, source: str = "<dict>",
     ctx = Ctx(source)
     if not isinstance(data, dict):
         ctx.fail(None, data, "a scene must be a table")
-    raw = copy.deepcopy(data)
+    raw = plain(data, ctx)                    # a copy: numpy scalars as numbers, tuples lists
     apply_overrides(raw, overrides or {}, ctx)
     return _build(raw, ctx, None, None)
 

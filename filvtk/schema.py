@@ -17,6 +17,7 @@ import difflib
 import json
 import math
 import re
+import sys
 from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass
 from typing import NoReturn
@@ -24,7 +25,7 @@ from typing import NoReturn
 from .errors import SceneError
 
 __all__ = ["toml_value", "Key", "Ctx", "Shown", "Params", "check_table", "did_you_mean", "freeze",
-           "positive", "walk", "to_toml", "register_check", "apply_overrides"]
+           "positive", "walk", "to_toml", "register_check", "apply_overrides", "plain"]
 
 
 @dataclass(frozen=True)
@@ -104,6 +105,9 @@ def _bound(key: Key) -> str:
 def _number(key: Key, v: object, name: str, ctx: Ctx, what: str = "a number") -> float:
     if not _is_number(v):
         ctx.fail(name, v, f"must be {what}{_bound(key)}")
+    if isinstance(v, int) and abs(v) > MAX_NUMBER:       # before float(v) overflows
+        ctx.fail(name, Shown(f"an integer of {len(str(abs(v)))} digits"), "out of range: "
+                 f"numbers in a scene are at most {MAX_NUMBER:g} in magnitude")
     if not math.isfinite(v):
         ctx.fail(name, v, "must be finite")
     if abs(v) > MAX_NUMBER:
@@ -289,6 +293,31 @@ class Params(Mapping):
 
 
 # --- overrides ----------------------------------------------------------------------------------
+#: deepest nesting of tables and lists a scene may have
+MAX_DEPTH = 32
+
+
+def plain(value: object, ctx: Ctx, name: str | None = None, depth: int = 0) -> object:
+    """A value given from Python as TOML would give it: numpy scalars as Python numbers,
+    numpy arrays and tuples as lists, tables with string keys only (a SceneError else)."""
+    if depth > MAX_DEPTH:
+        ctx.fail(name, Shown("<nested tables>"), f"nested more than {MAX_DEPTH} levels deep")
+    np = sys.modules.get("numpy")            # numpy's values exist only once it is imported
+    if np is not None and isinstance(value, np.generic):
+        return value.item()
+    if (np is not None and isinstance(value, np.ndarray)) or isinstance(value, (tuple, list)):
+        items = value.tolist() if np is not None and isinstance(value, np.ndarray) else value
+        return [plain(v, ctx, name, depth + 1) for v in items]
+    if isinstance(value, dict):
+        bad = next((k for k in value if not isinstance(k, str)), None)
+        if bad is not None:
+            ctx.fail(f"{name}.{bad!r}" if name else repr(bad), value.get(bad),
+                     "a key must be a string (a TOML name)")
+        return {k: plain(v, ctx, f"{name}.{k}" if name else k, depth + 1)
+                for k, v in value.items()}
+    return value
+
+
 def apply_overrides(raw: dict, overrides: dict[str, object], ctx: Ctx) -> None:
     """Set dotted keys in a raw scene (``{"time.dt": 0.01}``); ``filament.KEY`` sets KEY on
     every [[filament]], ``filament.I.KEY`` on the I-th (0-based); a table value sets its keys
@@ -297,6 +326,7 @@ def apply_overrides(raw: dict, overrides: dict[str, object], ctx: Ctx) -> None:
         raise TypeError(f"overrides map dotted scene keys to values, e.g. {{'time.dt': 0.01}}; "
                         f"got {Shown.wrap(overrides)!r}")
     for dotted, value in overrides.items():
+        value = plain(value, ctx, dotted)
         parts = dotted.split(".")
         targets, rest = [raw], parts
         if parts[0] == "filament":

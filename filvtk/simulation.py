@@ -10,6 +10,7 @@ import copy
 import gc
 import hashlib
 import math
+import os
 import sys
 import time as _time
 from dataclasses import dataclass
@@ -567,6 +568,9 @@ def run(scene, out: str | Path, resume: bool = False, progress: bool | None = No
     from .output.folder import refuse_sweep_folder, remove_run
     from .output.loop import write_frames
 
+    if not isinstance(out, (str, os.PathLike)) or not str(out):
+        raise SceneError("give a folder (an empty path would write into the current one)",
+                         key="out", value=Shown(repr(out)))
     out = Path(out)
     if resume and overwrite:
         raise SceneError("give --resume or --overwrite, not both", key="--resume", value=True)

@@ -418,6 +418,15 @@ def test_python_api_of_interface_section_4(tmp_path):
         assert "curvature" in mesh.point_data and "twist" in mesh.point_data
     result = filvtk.run(scene, out=tmp_path / "api", progress=False)
     assert result.frames == 6 and (tmp_path / "api" / "tube.pvd").exists()
+    for bad in (0.0, -0.1, float("nan"), float("inf"), None, True):     # as the scene allows
+        with pytest.raises(ValueError, match="radius=...\\): a number > 0"):
+            frames[-1].to_pyvista(tube=True, radius=bad)
+    for bad in (0, 2, 257, 16.0, True, None):
+        with pytest.raises(ValueError, match="sides=...\\): an integer from 3 to 256"):
+            frames[-1].to_pyvista(tube=True, sides=bad)
+    for bad in ("", None, 3):                     # "" wrote the run into the current folder
+        with pytest.raises(filvtk.SceneError, match="give a folder"):
+            filvtk.run(scene, out=bad, progress=False)
 
 
 def test_self_crossing_rod_stops_with_exit_3(tmp_path):

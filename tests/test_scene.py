@@ -370,6 +370,33 @@ def test_scene_from_dict_does_not_modify_its_input():
     assert data == {"filament": [{"shape": "circle"}], "time": {"dt": 0.01}}
 
 
+def test_values_from_python_are_taken_as_toml_would_give_them(tmp_path):
+    """numpy scalars and arrays, tuples: the numbers and lists they are (np.int64(64) points
+    were refused as not an integer); an integer too large for a float, a key that is not a
+    string, tables nested without end: one-line SceneErrors (were OverflowError, TypeError,
+    RecursionError)."""
+    import numpy as np
+
+    path = write(tmp_path, '[[filament]]\nshape = "circle"\n')
+    s = load_scene(path, overrides={"grid.points": np.int64(64), "time.end": np.float32(0.5),
+                                    "filament.center": np.array([0.0, 1.0, 0.0])})
+    assert (s.points, s.end, s.data["filament"][0]["center"]) == (64, 0.5, [0.0, 1.0, 0.0])
+    assert type(s.points) is int and type(s.end) is float
+    t = scene_from_dict({"grid": {"points": np.int32(32)},
+                         "filament": ({"shape": "circle", "center": (0, 1, 0)},)})
+    assert t.points == 32 and t.data["filament"][0]["center"] == [0.0, 1.0, 0.0]
+    deep = cur = {}
+    for _ in range(3000):
+        cur["a"] = cur = {}
+    for bad, words in (({"grid.points": 10**400}, "grid.points = an integer of 401 digits: "
+                        "out of range"), ({"time": {1: 2}}, "time.1 = 2: a key must be a "
+                                          "string"), ({"effects": deep}, "nested more than")):
+        with pytest.raises(SceneError, match=words):
+            load_scene(path, overrides=bad)
+    with pytest.raises(SceneError, match="nested more than"):
+        scene_from_dict(deep)
+
+
 def test_default_checkpoint_interval_is_a_multiple_of_the_output_interval():
     assert scene(output={"every": 0.3}).output.checkpoint_every == pytest.approx(1.2)
     assert scene(output={"every": 0.02}).output.checkpoint_every == pytest.approx(1.0)
