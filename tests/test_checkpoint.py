@@ -100,8 +100,9 @@ def test_a_resume_to_an_end_before_the_checkpoint_is_refused(tmp_path):
     """Resumed with a time.end the run has passed, it ended "ok" with 0 steps and rewrote
     scene.toml to that end while the frames, state.h5 and the checkpoint went further; now a
     SceneError naming time.end, the folder untouched.  A later end continues the run."""
-    import filvtk
     from conftest import EXAMPLES
+
+    import filvtk
     from filvtk.output import read_run
 
     def scene(end):

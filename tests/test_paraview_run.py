@@ -148,3 +148,32 @@ def test_property_names_are_unique_and_cover_every_scalar_key():
     assert PROPS["Contact"].key == "effects.contact.enabled"
     assert PROPS["DragTranslational"].key == "physics.drag.translational"
     assert "effects.contact.cutoffs" not in {p.key for p in scene_properties()}   # a list
+
+
+def test_adaptive_steps_run_and_keep_their_frames_by_time(tmp_path):
+    """time.dt = "auto": the run was a TypeError traceback (its steps are not known ahead);
+    now its frames are the output times, cached by time: a longer end goes on from the state
+    reached (with time.dt_min given: by default it is derived from the end, and another end
+    is another scene, which starts again), a shorter one off the output grid starts again
+    (it is not served the cached frame of another time)."""
+    text = (EXAMPLES / "thesis_curve.toml").read_text()
+    path = tmp_path / "auto.toml"
+    path.write_text(text.replace("dt     = 0.0005", 'dt     = "auto"\ndt_min = 1e-10'))
+    run = created(str(path), EndTime=0.1, OutputInterval=0.02)
+    assert run.problem == "" and run.scene.adaptive
+    assert run.times == pytest.approx([0.0, 0.02, 0.04, 0.06, 0.08, 0.1], abs=1e-12)
+    last = _frame_at(run, len(run.steps) - 1)
+    assert last.time == pytest.approx(0.1, abs=1e-12) and run.frames_computed == 6
+    straight = list(filvtk.Simulation(run.scene, progress=False).frames())
+    np.testing.assert_array_equal(last.filaments[0]["X"], straight[-1].filaments[0]["X"])
+    run.set_value("EndTime", [0.14])
+    run.refresh()
+    assert _frame_at(run, len(run.steps) - 1).time == pytest.approx(0.14, abs=1e-12)
+    assert (run.frames_computed, run.runs_started) == (8, 1)
+    run.set_value("EndTime", [0.13])
+    run.refresh()
+    assert _frame_at(run, len(run.steps) - 1).time == pytest.approx(0.13, abs=1e-12)
+    assert run.runs_started == 2
+    auto = created(str(EXAMPLES / "thesis_curve.toml"), TimeStep=0.0, EndTime=0.04,
+                   OutputInterval=0.02)                    # TimeStep 0 is "auto" too
+    assert auto.scene.adaptive and _frame_at(auto, 2).time == pytest.approx(0.04, abs=1e-12)

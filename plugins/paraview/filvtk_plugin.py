@@ -144,21 +144,23 @@ PROPERTIES = "".join([
 
 class _Progress:
     """The simulation's progress callback: ParaView's progress (``UpdateProgress``, the
-    status bar) over the steps of the frames being computed, in steps of at least 1 %."""
+    status bar) over the simulated time of the frames being computed, in steps of at least
+    1 %."""
 
     STEP = 0.01
 
     def __init__(self, source):
         self.source = source
-        self.aim(0, 0, 0.0)
+        self.aim(0.0, 0.0)
 
-    def aim(self, first: int, target: int, target_time: float) -> None:
-        """The steps ``first`` .. ``target`` (to ``target_time``) are being computed."""
-        self.first, self.span, self.target_time = first, max(1, target - first), target_time
+    def aim(self, first_time: float, target_time: float) -> None:
+        """The simulated times ``first_time`` .. ``target_time`` are being computed."""
+        self.first, self.target_time = first_time, target_time
+        self.span = max(target_time - first_time, 1e-300)
         self.shown = 0.0
 
     def on_progress(self, progress) -> None:
-        fraction = (progress.step - self.first) / self.span
+        fraction = (progress.time - self.first) / self.span
         if self.shown + self.STEP <= fraction < 1.0:
             self.shown = fraction
             self.source.UpdateProgress(fraction)
@@ -283,7 +285,7 @@ class FilvtkSimulation(VTKPythonAlgorithmBase):
             wanted = sim.index(self._update_time(request, outInfoVec)) if not sim.problem \
                 else 0
             if not sim.problem:
-                self._progress.aim(sim.sim.step, sim.steps[wanted], sim.times[wanted])
+                self._progress.aim(sim.sim.time, sim.times[wanted])
             index, note = sim.compute_to(wanted)
             if self.GetAbortExecute():   # honoured: this VTK leaves the flag set for the next
                 self.SetAbortExecute(0)  # update

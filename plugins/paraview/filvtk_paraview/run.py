@@ -9,10 +9,12 @@ It is plain Python (no VTK), so its rules are tested without ParaView:
   the user's, unless it equals the scene file's own value (then the property follows the
   scene, also when another scene file is chosen).  The user's values that differ from the
   scene file's are its overrides (:func:`.properties.overrides`).
-- **Frames.** Frames are cached by step.  A change of the resolved scene restarts the run
-  from t = 0, except a change of ``time.end`` alone: the frames already computed are kept
-  and the run continues from the state reached (unless a shorter end needs a frame that was
-  never computed: then it restarts).
+- **Frames.** Frames are cached by step (adaptive steps, ``time.dt = "auto"``, which land
+  on the output times: by time in units of the output interval, the steps being unknown).
+  A change of the resolved scene restarts the run from t = 0, except a change of
+  ``time.end`` alone: the frames already computed are kept and the run continues from the
+  state reached (unless a shorter end needs a frame that was never computed: then it
+  restarts).
 """
 
 from __future__ import annotations
@@ -163,22 +165,39 @@ class SceneRun:
                 return
         self._start(scene)
 
-    def _output_steps(self, sim: Simulation) -> list[int]:
-        every = sim.steps_per_frame
-        return list(range(0, sim.total_steps, every)) + [sim.total_steps]
+    @staticmethod
+    def _outputs(sim: Simulation, scene) -> tuple[list, list[float]]:
+        """(the cache keys, the times) of ``scene``'s output frames (see :meth:`_key`)."""
+        if not sim.adaptive:
+            every, total = sim.steps_per_frame, max(1, math.ceil(scene.end / scene.dt - 1e-9))
+            steps = [*range(0, total, every), total]
+            return steps, [s * sim.dt for s in steps]
+        every, end = scene.output.every, scene.end
+        times = [k * every for k in range(math.floor(end / every + 1e-9) + 1)]
+        if end - times[-1] > TIME_TOL * end:
+            times.append(end)
+        return [round(t / every, 6) for t in times], times
+
+    def _key(self, frame):
+        """The cache key of a frame: its step, or with adaptive steps its time in output
+        intervals (the same for the same time whatever ``time.end``: 4.6 for t = 0.23 at
+        every 0.05)."""
+        if not self.sim.adaptive:
+            return frame.step
+        return round(frame.time / self.scene.output.every, 6)
 
     def _extend(self, scene) -> bool:
-        """Another ``time.end`` for the same run: keep it if every output step of the new end
+        """Another ``time.end`` for the same run: keep it if every output frame of the new end
         is cached or still ahead (True), else False (the caller restarts)."""
         sim = self.sim
-        old_total = sim.total_steps
-        sim.total_steps = max(1, math.ceil(scene.end / scene.dt - 1e-9))
-        steps = self._output_steps(sim)
-        if not all(s in self.cache or s >= sim.step for s in steps):
-            sim.total_steps = old_total
+        keys, times = self._outputs(sim, scene)
+        ahead = sim.time * (1.0 - TIME_TOL)
+        if not all(k in self.cache or t >= ahead for k, t in zip(keys, times, strict=True)):
             return False
+        if not sim.adaptive:
+            sim.total_steps = keys[-1]
         sim.scene, self.scene = scene, scene
-        self.steps, self.times = steps, [s * sim.dt for s in steps]
+        self.steps, self.times = keys, times
         if self._iter is not None:
             self._iter.close()
         if self.ended is None or (self.ended[0] == WARNING and not sim.message):
@@ -197,8 +216,7 @@ class SceneRun:
             return
         self.scene = scene
         self._iter = self.sim.frames()
-        self.steps = self._output_steps(self.sim)
-        self.times = [s * self.sim.dt for s in self.steps]
+        self.steps, self.times = self._outputs(self.sim, scene)
 
     # --- frames ----------------------------------------------------------------------------
     def index(self, t: float | None) -> int:
@@ -249,8 +267,9 @@ class SceneRun:
             if self.sim.stopped:                        # the aborted state: no output time
                 aborted = self._continue_later()
                 break
-            if frame.step not in self.cache:
-                self.cache[frame.step] = frame
+            key = self._key(frame)
+            if key not in self.cache:
+                self.cache[key] = frame
                 self.frames_computed += 1
         if target in self.cache:
             return index, None
