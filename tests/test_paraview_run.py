@@ -139,7 +139,8 @@ def test_other_changes_restart():
     run.set_value("TubeRadius", [0.2])              # a view property: no change of the run
     run.refresh()
     assert run.runs_started == 2 and run.value("TubeRadius") == 0.2
-    assert "TubeRadius" not in run.overridden
+    assert "TubeRadius" not in run.overridden                  # it overrides no scene key
+    assert "TubeRadius" in run.kept and "Bending" in run.kept    # the panel keeps both
 
 
 def test_property_names_are_unique_and_cover_every_scalar_key():

@@ -248,7 +248,8 @@ class FilvtkSimulation(VTKPythonAlgorithmBase):
 
     def GetSceneValues(self):
         values = {**self._run.own, "Model": [self._run.model]} if self._run.model else {}
-        return json.dumps({"values": values, "overridden": self._run.overridden})
+        return json.dumps({"values": values, "overridden": self._run.overridden,
+                           "kept": self._run.kept})
 
     @smproperty.doublevector(name="TimestepValues", information_only="1",
                              si_class="vtkSITimeStepsProperty")

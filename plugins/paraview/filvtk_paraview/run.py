@@ -107,6 +107,12 @@ class SceneRun:
         view = {p.name for p in scene_properties() if p.view}
         return [n for n in self.user if n in self.own and n not in view]
 
+    @property
+    def kept(self) -> list[str]:
+        """The properties whose value the panel keeps, the user's: the overrides and the
+        display's own (Tube Radius), which overrides nothing of the scene."""
+        return [n for n in self.user if n in self.own]
+
     def restart(self) -> None:
         """Forget every frame; the next :meth:`refresh` reads the scene file again."""
         self._forget()

@@ -1,11 +1,11 @@
 """Keep the Properties panel on the scene's values (the client side of the plugin).
 
 The source reports, in its information property ``SceneValues`` (JSON), the scene file's value
-of every property and which properties the user's values override
-(:meth:`.run.SceneRun.overridden`).  :func:`install` watches the ServerManager: each "filvtk
+of every property and which properties hold the user's values (:attr:`.run.SceneRun.kept`:
+the overrides and the display's Tube Radius).  :func:`install` watches the ServerManager: each "filvtk
 Simulation" proxy, once registered, and again after each ``UpdatePipelineInformation`` (the
 GUI's Apply, ``UpdatePipelineInformation()`` in Python), gets the scene's values copied into
-every property that is not overridden.  So the panel shows the physics of the scene file that
+every property the user has not set.  So the panel shows the physics of the scene file that
 was chosen, and after choosing another scene file that one's, while the values the user
 changed stay.  The values copied equal the scene's, so the source does not restart for them.
 
@@ -24,16 +24,17 @@ _INSTALLED: list = []              # the proxy managers observed
 
 
 def decode(text: str) -> tuple[dict[str, list], set[str]]:
-    """(property -> the scene's value, the overridden properties) from ``SceneValues``."""
+    """(property -> the scene's value, the properties whose user value the panel keeps: the
+    overrides and the display's, :attr:`.run.SceneRun.kept`) from ``SceneValues``."""
     try:
         data = json.loads(text or "{}")
     except ValueError:
         return {}, set()
-    return dict(data.get("values", {})), set(data.get("overridden", []))
+    return dict(data.get("values", {})), set(data.get("kept", data.get("overridden", [])))
 
 
 def sync(proxy) -> bool:
-    """Copy the scene's values into the proxy's properties that are not overridden (and push
+    """Copy the scene's values into the proxy's properties the user has not set (and push
     them); True when one changed."""
     info = proxy.GetProperty("SceneValues")
     if info is None:
