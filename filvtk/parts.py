@@ -27,6 +27,8 @@ from __future__ import annotations
 
 import functools
 import importlib
+import inspect
+import re
 from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any, ClassVar
@@ -37,7 +39,7 @@ from .schema import Key
 
 __all__ = ["Model", "Effect", "Contribution", "Geometry", "EffectContext", "Entry",
            "MODELS", "EFFECTS", "register_model", "register_effect", "effect_order",
-           "accepted_effects", "selectors"]
+           "accepted_effects", "selectors", "check_contribution"]
 
 
 # --- registries ---------------------------------------------------------------------------------
@@ -86,6 +88,9 @@ class Registry:
                             f"filvtk.parts.{base.__name__}, got {cls!r}")
         if not isinstance(getattr(cls, "name", None), str) or not cls.name:
             raise TypeError(f"{cls.__name__} needs a class attribute `name` (its scene name)")
+        problem = _declaration_problem(cls, self.kind)
+        if problem:
+            raise TypeError(f"{self.kind} {cls.__name__} ({cls.name!r}): {problem}")
         self.entries.pop(cls.name, None)                # built-ins loaded first
         return self._put(cls, cls.name)
 
@@ -103,6 +108,94 @@ class Registry:
             cls = getattr(importlib.import_module(module), attr)
             self._entries[name] = entry = Entry(cls, entry.models, entry.selector)
         return entry.target
+
+
+_NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
+KINDS = ("force", "velocity")
+
+
+def _schema_problem(schema: object, attr: str) -> str | None:
+    """What is wrong with a schema attribute (a dict of Keys, nested dicts allowed)."""
+    if not isinstance(schema, Mapping):
+        return f"`{attr}` must be a dict of filvtk.schema.Key, not {type(schema).__name__}"
+    for key, value in schema.items():
+        if not isinstance(key, str) or not _NAME.fullmatch(key):
+            return f"`{attr}` has the key {key!r}: keys are names (letters, digits, _)"
+        if isinstance(value, Mapping):
+            inner = _schema_problem(value, f"{attr}.{key}")
+            if inner:
+                return inner
+        elif not isinstance(value, Key):
+            return (f"`{attr}.{key}` must be a filvtk.schema.Key (or a dict of them), not "
+                    f"{type(value).__name__}")
+    return None
+
+
+def _declaration_problem(cls: type, kind: str) -> str | None:
+    """What is wrong with the class attributes of a part being registered (None: nothing):
+    the mistakes that would otherwise surface deep inside a run, or never."""
+    if not _NAME.fullmatch(cls.name):
+        return "`name` must be a scene key: letters, digits and _, not starting with a digit"
+    if kind == "effect":
+        models = cls.models
+        if not isinstance(models, (tuple, list)) or not all(isinstance(m, str) for m in models):
+            return f"`models` must be a tuple of model names, e.g. ('kirchhoff',), not " \
+                   f"{models!r}"
+        kinds = cls.contributes
+        if isinstance(kinds, Mapping):
+            if set(kinds) != set(models) or not all(k in KINDS for k in kinds.values()):
+                return f"`contributes` maps each of its models {tuple(models)} to 'force' or " \
+                       f"'velocity', not {dict(kinds)!r}"
+        elif kinds not in KINDS:
+            return f"`contributes` must be 'force' or 'velocity' (or a mapping model -> one " \
+                   f"of them), not {kinds!r}"
+        for model in models:              # the models known now must sum what it gives
+            if model in MODELS and MODELS.get(model).contributions != cls.contribution(model):
+                return f"contributes {cls.contribution(model)!r} to model {model!r}, which " \
+                       f"sums {MODELS.get(model).contributions!r}"
+        if cls.selector is not None and not (isinstance(cls.selector, str)
+                                             and _NAME.fullmatch(cls.selector)):
+            return f"`selector` must be None or a key name, not {cls.selector!r}"
+        return None if cls.selector else _schema_problem(cls.keys, "keys")
+    fil = cls.filaments
+    if not (isinstance(fil, tuple) and len(fil) == 2 and isinstance(fil[0], int) and fil[0] >= 1
+            and (fil[1] is None or (isinstance(fil[1], int) and fil[1] >= fil[0]))):
+        return f"`filaments` must be (fewest, most) with 1 <= fewest <= most (most None: no " \
+               f"limit), not {fil!r}"
+    if cls.contributions not in KINDS:
+        return f"`contributions` must be 'force' or 'velocity', not {cls.contributions!r}"
+    if not isinstance(cls.formulations, Mapping) or not all(
+            isinstance(k, str) and (isinstance(v, type) or (isinstance(v, str) and ":" in v)
+                                    or v is None) for k, v in cls.formulations.items()):
+        return "`formulations` maps names to a class or 'module:Class' (None: the class)"
+    for attr in ("physics", "time_keys", "filament_keys"):
+        problem = _schema_problem(getattr(cls, attr), attr)
+        if problem:
+            return problem
+    if not cls.formulations:              # built as cls(scene, curves, effects)
+        try:
+            inspect.signature(cls).bind(None, None, None)
+        except (TypeError, ValueError):
+            return "a model is built as cls(scene, curves, effects): define __init__(self, " \
+                   "scene, curves, effects) (or `formulations` naming the classes that do)"
+    return None
+
+
+def check_contribution(effect, part, shape: tuple) -> None:
+    """A TypeError naming the effect when what its ``contribute`` returned is not a
+    :class:`Contribution` whose value is None or a real array of ``shape`` (nf, N, 3) (the
+    model checks its effects' first contribution: their code is not the scene's fault)."""
+    value = getattr(part, "value", part)
+    if isinstance(part, Contribution) and (value is None or (
+            isinstance(value, np.ndarray) and value.shape == shape
+            and value.dtype.kind in "fiu")):
+        return
+    got = f"a {type(part).__name__}" if not isinstance(part, Contribution) else \
+        f"a Contribution whose value is {type(value).__name__}" + (
+            f" {value.dtype} {value.shape}" if isinstance(value, np.ndarray) else "")
+    raise TypeError(f"effect {effect.name!r}: contribute() must return a "
+                    f"filvtk.parts.Contribution whose value is None or a real array of shape "
+                    f"{shape} (filaments, points, 3), not {got}")
 
 
 @functools.lru_cache(maxsize=1)

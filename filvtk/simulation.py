@@ -58,6 +58,16 @@ def build_model(scene):
     return MODELS.get(scene.model).build(scene, curves, build_effects(scene, curves))
 
 
+def _raised_in_filvtk(err: BaseException) -> bool:
+    """Whether the innermost frame of ``err``'s traceback is filvtk's own code (not that of a
+    registered model or effect of another package)."""
+    tb = err.__traceback__
+    while tb is not None and tb.tb_next is not None:
+        tb = tb.tb_next
+    package = os.path.dirname(os.path.abspath(__file__))
+    return tb is None or os.path.abspath(tb.tb_frame.f_code.co_filename).startswith(package)
+
+
 def build_effects(scene, curves) -> list:
     """The effects ``scene.effects`` lists, built in their documented order
     (:func:`filvtk.parts.effect_order`); nothing else is imported or built."""
@@ -177,6 +187,8 @@ class Simulation:
                     raise OverflowError("the initial state is not finite")
                 self.stepper = self._stepper(self.model, u0)
         except (OverflowError, FloatingPointError, ZeroDivisionError) as err:
+            if not _raised_in_filvtk(err):      # a plugin's own code: its bug, not the scene's
+                raise
             raise SceneError(f"the scene's numbers are out of range for model "
                              f"{scene.model!r} ({err}); use values nearer to 1 (e.g. other "
                              "units)", scene.path) from None

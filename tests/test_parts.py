@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import ast
 import json
+import re
 import subprocess
 import sys
 
@@ -180,3 +181,84 @@ def test_register_refuses_what_is_not_a_part():
         register_effect(object)
     with pytest.raises(TypeError, match="class attribute `name`"):
         register_model(type("Nameless", (Model,), {}))
+
+
+def _effect(**attrs) -> type:
+    """An effect class as docs/extending.md writes one, with ``attrs`` changed."""
+    from filvtk.schema import Key
+
+    body = {"name": "test_bad", "models": ("kirchhoff",), "contributes": "force",
+            "keys": {"force": Key([0.0, 0.0, 1.0], "f", "vector", size=3)}, **attrs}
+    return type("Bad", (Effect,), body)
+
+
+@pytest.mark.parametrize("attrs, words", [
+    ({"name": "my.force"}, "`name` must be a scene key"),
+    ({"models": "kirchhoff"}, "`models` must be a tuple of model names"),
+    ({"contributes": "torque"}, "`contributes` must be 'force' or 'velocity'"),
+    ({"contributes": "velocity"}, "contributes 'velocity' to model 'kirchhoff', which sums "
+                                  "'force'"),
+    ({"contributes": {"vortex": "velocity"}}, "maps each of its models ('kirchhoff',)"),
+    ({"keys": ["force"]}, "`keys` must be a dict of filvtk.schema.Key, not list"),
+    ({"keys": {"force": 1.0}}, "`keys.force` must be a filvtk.schema.Key"),
+])
+def test_register_effect_names_a_mistake_in_its_declarations(attrs, words):
+    """Each was accepted and then failed deep inside a run, silently summed a velocity as a
+    force, or could never be used from a scene."""
+    from filvtk.parts import register_effect
+
+    with pytest.raises(TypeError, match=re.escape(words)):
+        register_effect(_effect(**attrs))
+    assert "test_bad" not in EFFECTS
+
+
+@pytest.mark.parametrize("attrs, words", [
+    ({"filaments": "one"}, "`filaments` must be (fewest, most)"),
+    ({"filaments": (2, 1)}, "`filaments` must be (fewest, most)"),
+    ({"contributions": "torque"}, "`contributions` must be 'force' or 'velocity'"),
+    ({"physics": {"stiffness": 2.0}}, "`physics.stiffness` must be a filvtk.schema.Key"),
+    ({}, "a model is built as cls(scene, curves, effects)"),
+])
+def test_register_model_names_a_mistake_in_its_declarations(attrs, words):
+    from filvtk.parts import register_model
+
+    with pytest.raises(TypeError, match=re.escape(words)):
+        register_model(type("M0", (Model,), {"name": "test_m0", "__init__": lambda s: None,
+                                            **attrs}))
+    assert "test_m0" not in MODELS
+
+
+@pytest.mark.parametrize("value, words", [
+    ("array", "not a ndarray"), ("none", "not a NoneType"),
+    ("flat", "whose value is ndarray float64 (3,)"),
+    ("complex", "whose value is ndarray complex128 (1, 64, 3)"),
+    ("divide", None),
+])
+def test_an_effects_wrong_contribution_is_named_and_its_bug_is_not_the_scenes(value, words):
+    """What contribute() returns is checked once, naming the effect (an AttributeError, a
+    numba TypingError, "reduce time.dt", or a complex force summed in); a ZeroDivisionError
+    in its own code comes out as itself (it was "the scene's numbers are out of range")."""
+    from filvtk.parts import Contribution, register_effect
+
+    def contribute(self, t, geometry):
+        shape = geometry.X.shape
+        if value == "divide":
+            return Contribution(np.zeros(shape) + 1 / 0)
+        return {"array": np.zeros(shape), "none": None,
+                "flat": Contribution(np.zeros(3)),
+                "complex": Contribution(np.zeros(shape, complex))}[value]
+
+    register_effect(_effect(contribute=contribute))
+    try:
+        scene = scene_from_dict({
+            "model": "kirchhoff", "grid": {"points": 64}, "time": {"dt": 1e-3, "end": 0.01},
+            "output": {"every": 0.01}, "filament": [{"shape": "circle"}],
+            "effects": {"test_bad": {}}})
+        error = ZeroDivisionError if words is None else TypeError
+        with pytest.raises(error, match=re.escape(words or "division by zero")) as err:
+            Simulation(scene, progress=False)
+        if words:
+            assert str(err.value).startswith("effect 'test_bad': contribute() must return a "
+                                             "filvtk.parts.Contribution")
+    finally:
+        EFFECTS.entries.pop("test_bad", None)

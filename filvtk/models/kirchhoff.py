@@ -30,7 +30,7 @@ import numpy as np
 from .. import guards, invariants
 from ..errors import UnstableRun
 from ..frame import Deferred
-from ..parts import Geometry, Model
+from ..parts import Geometry, Model, check_contribution
 from ..schema import Key, positive
 from ..twist import PROFILES
 from .base import Layout, check_finite
@@ -86,6 +86,7 @@ class KirchhoffRod(Model):
         self.exclude = int(max((e.exclude for e in self.effects if hasattr(e, "exclude")),
                                default=self.EXCLUDE))
         self.last_contributions = None
+        self._checked = False                # the effects' first contributions checked
         self._last = (None, None, None)      # (t, u, rates) of the last explicit evaluation
         self._lengths = np.array([rod.length for rod in self.rods])
         if nf > 1:
@@ -190,6 +191,10 @@ class KirchhoffRod(Model):
                 raise
             raise UnstableRun(math.nan if t is None else t, "non-finite positions",
                               "the solution blew up between two checks") from None
+        if not self._checked:                # the first: a plugin's mistake named, not summed
+            for effect, part in zip(self.effects, parts, strict=True):
+                check_contribution(effect, part, geometry.X.shape)
+            self._checked = True
         self.last_contributions = parts
         force = None
         for part in parts:

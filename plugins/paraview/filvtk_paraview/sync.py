@@ -1,13 +1,13 @@
 """Keep the Properties panel on the scene's values (the client side of the plugin).
 
 The source reports, in its information property ``SceneValues`` (JSON), the scene file's value
-of every property and which properties hold the user's values (:attr:`.run.SceneRun.kept`:
-the overrides and the display's Tube Radius).  :func:`install` watches the ServerManager: each "filvtk
-Simulation" proxy, once registered, and again after each ``UpdatePipelineInformation`` (the
-GUI's Apply, ``UpdatePipelineInformation()`` in Python), gets the scene's values copied into
-every property the user has not set.  So the panel shows the physics of the scene file that
-was chosen, and after choosing another scene file that one's, while the values the user
-changed stay.  The values copied equal the scene's, so the source does not restart for them.
+of every property and which properties hold the user's values (:attr:`.run.SceneRun.kept`: the
+overrides and the display's Tube Radius). :func:`install` watches the ServerManager: each
+"filvtk Simulation" proxy, once registered, and again after each ``UpdatePipelineInformation``
+(the GUI's Apply, ``UpdatePipelineInformation()`` in Python), gets the scene's values copied
+into every property the user has not set. So the panel shows the physics of the scene file that
+was chosen, and after choosing another scene file that one's, while the values the user changed
+stay. The values copied equal the scene's, so the source does not restart for them.
 
 Runs where ``paraview.servermanager`` exists (the GUI, pvpython, pvbatch); elsewhere (a bare
 pvserver) the panel keeps its values and the source still runs the scene's own.
