@@ -166,6 +166,14 @@ class Simulation:
             raise TypeError(f"Simulation takes a Scene (filvtk.load_scene(path)), not "
                             f"{type(scene).__name__}")
         check_made(scene)
+        if callbacks is None:
+            callbacks = ()
+        if isinstance(callbacks, (str, bytes, dict)) or not hasattr(callbacks, "__iter__"):
+            raise TypeError(f"callbacks is a list of callback objects (callbacks=[cb]), not "
+                            f"{callbacks!r}")
+        if stop is not None and not callable(stop):
+            raise TypeError(f"stop is a function of no arguments that returns True to stop "
+                            f"(e.g. filvtk.StopRequest()), not {stop!r}")
         self.scene = scene
         self.adaptive = scene.adaptive
         self.dt = scene.dt             # adaptive: the largest step (the current one: stepper.dt)
@@ -349,11 +357,27 @@ class Simulation:
             state["model"] = self.model.state_dict()
         return state
 
-    def load_state(self, state: dict, source: str = "checkpoint") -> None:
+    def load_state(self, state: dict, source: str | None = None) -> None:
+        """Continue exactly from ``state`` (a :meth:`state_dict` of a Simulation of the same
+        scene, up to time.end).  A state of another scene is a ValueError, or, read from the
+        checkpoint file ``source`` (``run(resume=True)``), a SceneError naming it; what is not
+        such a state at all is a TypeError.  Nothing is changed unless the state loads."""
+        stepper = state.get("stepper") if isinstance(state, dict) else None
+        if not isinstance(stepper, dict) or "scene_key" not in state or not all(
+                k in stepper for k in ("scheme", "u", "f", "g", "dt", "t0", "nsteps")):
+            raise TypeError(f"load_state takes what state_dict() returned, not "
+                            f"{Shown.wrap(state)!r}")
         if state["scene_key"] != _scene_key(self.scene):
+            if source is None:
+                raise ValueError("this state is of a simulation of another scene: load it into "
+                                 "a Simulation of that scene")
             raise SceneError("the checkpoint was made with a different scene; run with "
                              "--overwrite to start afresh, or choose another --out", source,
                              "--resume", True)
+        size = np.shape(stepper["u"])[-1:]
+        if size != np.shape(self.stepper.u):
+            raise ValueError(f"this state holds {size} unknowns, this simulation "
+                             f"{np.shape(self.stepper.u)}: it is not of this scene")
         self.stepper.load_state(state["stepper"])
         if "model" in state:
             self.model.load_state(state["model"])
@@ -409,6 +433,9 @@ class Simulation:
     def advance_to(self, time: float) -> bool:
         """Adaptive runs: step to exactly ``time`` (the last steps land on it), as
         :meth:`advance` does; a time beyond time.end is time.end."""
+        if isinstance(time, bool) or not isinstance(time, (int, float, np.number)) or \
+                not math.isfinite(time):
+            raise TypeError(f"advance_to(time): time is a finite number, not {time!r}")
         stepper = self.stepper
         stepper.t_stop = min(time, self.scene.end)
         return self._march(lambda: 1 if stepper.t < stepper.t_stop else 0)

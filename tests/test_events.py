@@ -374,6 +374,40 @@ def test_a_simulation_takes_a_scene_and_advances_to_a_step_number():
     assert sim.advance(3.0) and sim.step == 3                  # a float that is a whole number
 
 
+def test_the_simulations_arguments_and_states_are_checked():
+    """callbacks, stop, advance_to and load_state given what they do not take: a TypeError or
+    ValueError saying what they take (were 'NoneType' object is not iterable, a failure at the
+    first poll, "'<' not supported", nothing done for NaN, KeyError 'scene_key', a numpy
+    broadcast error for a forged key), and the simulation unchanged."""
+    scene = filvtk.load_scene(EXAMPLES / "shrinking_circle.toml")
+    assert Simulation(scene, progress=False, callbacks=None).callbacks == []
+    with pytest.raises(TypeError, match=r"callbacks=\[cb\]"):
+        Simulation(scene, progress=False, callbacks=Callback())
+    with pytest.raises(TypeError, match="stop is a function of no arguments"):
+        Simulation(scene, progress=False, stop=True)
+    sim = Simulation(scene, progress=False)
+    for bad in ("1", None, float("nan"), float("inf"), True):
+        with pytest.raises(TypeError, match="time is a finite number"):
+            sim.advance_to(bad)
+    sim.advance(5)
+    state = sim.state_dict()
+    for bad in (None, {}, {"scene_key": state["scene_key"]}, [state],
+                {**state, "stepper": {k: v for k, v in state["stepper"].items() if k != "u"}}):
+        with pytest.raises(TypeError, match="load_state takes what state_dict\\(\\) returned"):
+            sim.load_state(bad)
+    other = Simulation(filvtk.load_scene(EXAMPLES / "thesis_curve.toml"), progress=False)
+    with pytest.raises(ValueError, match="of another scene"):
+        sim.load_state(other.state_dict())
+    forged = {**other.state_dict(), "scene_key": state["scene_key"]}
+    with pytest.raises(ValueError):
+        sim.load_state(forged)
+    u = sim.stepper.u.copy()
+    assert sim.step == 5 and np.array_equal(sim.stepper.u, u)
+    sim.advance(8)
+    sim.load_state(state)                      # the right state still loads
+    assert sim.step == 5 and np.array_equal(sim.stepper.u, u)
+
+
 def test_a_scene_that_disagrees_with_its_data_is_refused(tmp_path):
     """dataclasses.replace(scene, dt=...) steps at the new dt but scene.toml, the checkpoint's
     key and to_toml() keep the old one: a silent wrong answer, now a TypeError saying how a
