@@ -377,3 +377,54 @@ def test_stop_is_stopped_and_resume_finishes_the_run_bitwise(plectoneme, server,
     with h5py.File(ref / "state.h5", "r") as a, h5py.File(out / "state.h5", "r") as b:
         for name in a:
             assert np.array_equal(a[name][...], b[name][...]), name
+
+
+def test_what_the_page_sends_becomes_a_line_on_it_never_an_exception(tmp_path, capsys):
+    """Values a page (or a client posing as one) can send: a frame past the end, not a
+    number; a field, colour map or range mode that does not exist; no plot columns; an upload
+    that is not a file; a scene nested without end. Each was an exception raised into trame
+    (IndexError, ValueError, TypeError, SceneError, RecursionError); now a line on the page.
+    And whatever else a handler the page calls raises is a line too, its traceback on
+    stderr."""
+    need("egl")
+    import filvtk
+    from filvtk.app import create_server
+
+    data = tmp_path / "data"
+    filvtk.run(filvtk.load_scene(EXAMPLES / "shrinking_circle.toml",
+                                 overrides={"time.end": 0.03}), data / "run1", progress=False)
+    server, dash = create_server(data, quick=True, name="filvtk-page-values")
+    s = dash.state
+    try:
+        dash.open_folder("run1")
+        assert "4 frames" in s.message and s.message_type == "info"
+        dash.on_frame(10**9)
+        assert s.frame == 3                                    # the last frame
+        for frame in ("abc", None):
+            dash.on_frame(frame)
+            assert s.message.endswith("a frame number is a whole number") and s.frame == 3
+        dash.on_field("nosuch")
+        assert s.message.startswith("no point array 'nosuch' in this run; its arrays: curv")
+        s.cmap = "nosuch"
+        dash.on_colours()
+        assert s.message.startswith("'nosuch': allowed auto, viridis")
+        s.cmap = "auto"
+        dash.on_plot_columns(None)
+        assert s.plot_columns == []
+        for upload in ("text", [1], {"name": "x.toml", "content": [1, 2]}):
+            s.message = ""
+            dash.on_upload(upload)
+            assert s.message == "the upload is not a file"
+        s.scene_label = "deep"
+        dash.runs.validate("a = " + "[" * 2000 + "]" * 2000)
+        assert "nested too deep" in s.message and s.message_type == "error"
+
+        def broken(*args, **kwargs):
+            raise RuntimeError("a bug")
+
+        dash.view.reset_camera = broken
+        dash.reset_camera()                      # as the page's button calls it
+        assert (s.message, s.message_type) == ("cannot do that (RuntimeError: a bug)", "error")
+        assert "RuntimeError: a bug" in capsys.readouterr().err
+    finally:
+        dash.shutdown()

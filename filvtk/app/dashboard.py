@@ -14,6 +14,9 @@ tabs never steer each other unnoticed.
 from __future__ import annotations
 
 import asyncio
+import functools
+import sys
+import traceback
 from pathlib import Path
 from urllib.parse import quote
 
@@ -37,6 +40,10 @@ FOLDER_POLLS = 6          # the data directory's folders are listed again every 
 INTRO = "pick an example or an output folder"
 #: what reading a damaged or foreign output folder may raise besides SceneError
 UNSHOWN = (SceneError, OSError, ValueError, KeyError, RuntimeError)
+#: the dashboard's and the runs' methods the page calls (:meth:`Dashboard.shield` wraps them)
+PAGE_CALLS = ("select_example", "open_folder", "plot_seek", "set_range", "reset_camera",
+              "claim")
+RUN_CALLS = ("validate", "run", "stop", "resume", "make_movie")
 
 
 class Dashboard:
@@ -62,7 +69,25 @@ class Dashboard:
         self.form = SceneForm(self)
         self.compare = Compare(self)
         self.sweeps = SweepPanel(self)
+        for part, names in ((self, PAGE_CALLS), (self.runs, RUN_CALLS), (self.form, ("set",)),
+                            (self.sweeps, ("open_point",))):
+            for name in names:             # what the page calls, shielded (the UI binds these)
+                setattr(part, name, self.shield(getattr(part, name)))
         self._bind()
+
+    def shield(self, handler):
+        """``handler`` as the page calls it: whatever it raises becomes a line on the page
+        (with a bug's traceback on stderr), never an exception raised into trame."""
+        @functools.wraps(handler)
+        def shielded(*args, **kwargs):
+            try:
+                return handler(*args, **kwargs)
+            except SceneError as err:
+                self.say(str(err), "error")
+            except Exception as err:       # noqa: BLE001 - the page must keep working
+                traceback.print_exc(file=sys.stderr)
+                self.say(f"cannot do that ({type(err).__name__}: {err})", "error")
+        return shielded
 
     # --- state ---------------------------------------------------------------------------------
     def _init_state(self) -> None:
@@ -93,14 +118,14 @@ class Dashboard:
             self.state.run_folders = [f for f in folders if not is_sweep(self.data.root / f)]
 
     def _bind(self) -> None:
-        s = self.state
-        s.change("frame")(self.on_frame)
-        s.change("playing")(self.on_playing)
-        s.change("field")(self.on_field)
-        s.change("tube")(self.on_tube)
-        s.change("cmap", "range_mode")(self.on_colours)
-        s.change("plot_columns")(self.on_plot_columns)
-        s.change("upload")(self.on_upload)
+        s, shield = self.state, self.shield
+        s.change("frame")(shield(self.on_frame))
+        s.change("playing")(shield(self.on_playing))
+        s.change("field")(shield(self.on_field))
+        s.change("tube")(shield(self.on_tube))
+        s.change("cmap", "range_mode")(shield(self.on_colours))
+        s.change("plot_columns")(shield(self.on_plot_columns))
+        s.change("upload")(shield(self.on_upload))
 
     def say(self, text: str, kind: str = "info") -> None:
         """Show one line on the page (``kind``: info, success, warning, error)."""
@@ -229,6 +254,8 @@ class Dashboard:
         self.state.plot = self.plot_figure.data if self.plot_figure else None
 
     def on_plot_columns(self, plot_columns, **_):
+        if not isinstance(plot_columns, list):
+            self.state.plot_columns = []          # none chosen (the page sent no list)
         self._refresh_plot(force=True)
 
     def plot_seek(self, x: float) -> None:
@@ -266,10 +293,21 @@ class Dashboard:
 
     # --- state change handlers -----------------------------------------------------------------
     def on_frame(self, frame, **_):
-        if self.view.series is not None and int(frame) != self.view.series.index:
-            self._show(int(frame))
+        series = self.view.series
+        if series is None:
+            return
+        try:
+            i = int(frame)
+        except (TypeError, ValueError, OverflowError):
+            return self.say(f"frame {frame!r}: a frame number is a whole number", "error")
+        i = min(max(i, 0), series.n_frames - 1)          # the slider's range
+        if i != series.index:
+            self._show(i)
 
     def on_field(self, field, **_):
+        if field not in [f["value"] for f in self.state.fields]:
+            return self.say(f"no point array {field!r} in this run; its arrays: "
+                            + ", ".join(f["value"] for f in self.state.fields), "error")
         self._reload(field=field)
 
     def on_tube(self, tube, **_):
@@ -289,7 +327,12 @@ class Dashboard:
         self._show(series.index)
 
     def on_colours(self, **_):
-        self.view.cmap, self.view.range_mode = self.state.cmap, self.state.range_mode
+        s = self.state
+        if s.cmap not in COLOUR_MAPS or s.range_mode not in RANGE_MODES:
+            bad, allowed = (s.cmap, COLOUR_MAPS) if s.cmap not in COLOUR_MAPS else \
+                (s.range_mode, RANGE_MODES)
+            return self.say(f"{bad!r}: allowed {', '.join(allowed)}", "error")
+        self.view.cmap, self.view.range_mode = s.cmap, s.range_mode
         self.compare.restyle()
         self._range_text()
 
@@ -347,8 +390,13 @@ class Dashboard:
         if not upload:
             return
         item = upload[0] if isinstance(upload, list) else upload
+        if not isinstance(item, dict):
+            return self.say("the upload is not a file", "error")
         content = item.get("content") or b""
-        content = b"".join(content) if isinstance(content, list) else content
+        if isinstance(content, list):         # the page sends a file in chunks
+            if not all(isinstance(c, bytes) for c in content):
+                return self.say("the upload is not a file", "error")
+            content = b"".join(content)
         with self.state:
             try:
                 text = content.decode("utf-8") if isinstance(content, bytes) else str(content)

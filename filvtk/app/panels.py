@@ -29,7 +29,7 @@ class Compare:
         self.dash, self.state = dash, dash.state
         self.view = View(COMPARE_INTRO)
         self.state.update({"cmp_path": None, "cmp_text": "", "cmp_has": False})
-        self.state.change("cmp_path")(self.on_path)
+        self.state.change("cmp_path")(dash.shield(self.on_path))
 
     def on_path(self, cmp_path, **_):
         """The page chose the folder to compare with (None: no comparison)."""
@@ -135,7 +135,7 @@ class SweepPanel:
         self.state.update({"sweep": None, "sweep_name": "", "sweep_x": None, "sweep_y": None,
                            "sweep_colour": None, "sweep_axes": [], "sweep_colours": [],
                            "sweep_png": "", "sweep_info": ""})
-        self.state.change("sweep_x", "sweep_y", "sweep_colour")(self.on_axes)
+        self.state.change("sweep_x", "sweep_y", "sweep_colour")(dash.shield(self.on_axes))
 
     def open(self, path) -> None:
         """Show the sweep folder ``path`` as its phase diagram."""

@@ -53,7 +53,7 @@ class Runs:
         folder = self.data.resolve(SCENES)
         try:
             raw = tomllib.loads(s.scene_text)
-        except tomllib.TOMLDecodeError:
+        except (tomllib.TOMLDecodeError, RecursionError):
             raw = {}                        # load_scene reports the syntax error
         self.data.check_curve_files(raw, folder, f"{label}.toml")
         folder.mkdir(exist_ok=True)

@@ -61,8 +61,8 @@ class SceneForm:
         self.fields: dict[str, Field] = {}
         self._refused: dict[str, object] = {}     # key -> the text's value when refused
         self.state.update({"form_groups": [], "form_error": "", "form_errors": {}})
-        self.state.change("scene_text")(self.on_text)
-        self.state.change("source")(self.on_source)
+        self.state.change("scene_text")(dash.shield(self.on_text))
+        self.state.change("source")(dash.shield(self.on_source))
 
     def on_source(self, **_):
         """Another scene in the editor: no field errors of the one before."""
