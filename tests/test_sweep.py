@@ -409,6 +409,14 @@ def test_an_absurd_number_of_local_workers_is_refused_at_once(tmp_path):
     assert wall < 15 and not (tmp_path / "out").exists()
 
 
+@pytest.mark.parametrize("workers", ["2", 1.5, True])
+def test_workers_from_python_must_be_a_whole_number(tmp_path, workers):
+    """filvtk.sweep(workers='2') was "'<' not supported", 1.5 a failure inside Dask."""
+    with pytest.raises(filvtk.SceneError, match="--workers = .*: must be a whole number"):
+        filvtk.sweep(flow_sweep(tmp_path), tmp_path / "out", workers=workers, progress=False)
+    assert not (tmp_path / "out").exists()
+
+
 @pytest.mark.parametrize("workers,cores,warned", [(None, 8, False), (6, 2, True)])
 def test_no_more_local_workers_start_than_there_are_points(tmp_path, monkeypatch, distributed,
                                                            workers, cores, warned):

@@ -107,6 +107,8 @@ def worker_count(workers: int | None, scheduler: str | None, points: int) -> int
         ``key="--workers"``: below 1, or on a local cluster more than :data:`WORKERS_PER_CORE`
         per core.
     """
+    if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int)):
+        raise SceneError("must be a whole number of workers", key="--workers", value=workers)
     if workers is not None and workers < 1:
         raise SceneError("must be at least 1", key="--workers", value=workers)
     if scheduler is not None:
