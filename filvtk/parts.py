@@ -39,7 +39,7 @@ from .schema import Key
 
 __all__ = ["Model", "Effect", "Contribution", "Geometry", "EffectContext", "Entry",
            "MODELS", "EFFECTS", "register_model", "register_effect", "effect_order",
-           "accepted_effects", "selectors", "check_contribution"]
+           "accepted_effects", "selectors", "check_contribution", "checked"]
 
 
 # --- registries ---------------------------------------------------------------------------------
@@ -179,6 +179,16 @@ def _declaration_problem(cls: type, kind: str) -> str | None:
             return "a model is built as cls(scene, curves, effects): define __init__(self, " \
                    "scene, curves, effects) (or `formulations` naming the classes that do)"
     return None
+
+
+def checked(model, parts: list, shape: tuple) -> list:
+    """``parts``, one contribution of each of ``model.effects``, the first time checked by
+    :func:`check_contribution` (the models call it at every evaluation: later, a flag)."""
+    if not getattr(model, "_contributions_checked", False):
+        for effect, part in zip(model.effects, parts, strict=True):
+            check_contribution(effect, part, shape)
+        model._contributions_checked = True
+    return parts
 
 
 def check_contribution(effect, part, shape: tuple) -> None:

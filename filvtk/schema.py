@@ -106,7 +106,8 @@ def _number(key: Key, v: object, name: str, ctx: Ctx, what: str = "a number") ->
     if not _is_number(v):
         ctx.fail(name, v, f"must be {what}{_bound(key)}")
     if isinstance(v, int) and abs(v) > MAX_NUMBER:       # before float(v) overflows
-        ctx.fail(name, Shown(f"an integer of {len(str(abs(v)))} digits"), "out of range: "
+        digits = int(abs(v).bit_length() * 0.30103) + 1     # str() refuses 4300 digits
+        ctx.fail(name, Shown(f"an integer of about {digits} digits"), "out of range: "
                  f"numbers in a scene are at most {MAX_NUMBER:g} in magnitude")
     if not math.isfinite(v):
         ctx.fail(name, v, "must be finite")

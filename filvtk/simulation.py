@@ -64,7 +64,7 @@ def _raised_in_filvtk(err: BaseException) -> bool:
     tb = err.__traceback__
     while tb is not None and tb.tb_next is not None:
         tb = tb.tb_next
-    package = os.path.dirname(os.path.abspath(__file__))
+    package = os.path.dirname(os.path.abspath(__file__)) + os.sep
     return tb is None or os.path.abspath(tb.tb_frame.f_code.co_filename).startswith(package)
 
 

@@ -388,7 +388,8 @@ def test_values_from_python_are_taken_as_toml_would_give_them(tmp_path):
     deep = cur = {}
     for _ in range(3000):
         cur["a"] = cur = {}
-    for bad, words in (({"grid.points": 10**400}, "grid.points = an integer of 401 digits: "
+    for bad, words in (({"time.end": 10**5000}, "an integer of about 5001 digits"),
+                       ({"grid.points": 10**400}, "grid.points = an integer of about 401 digits: "
                         "out of range"), ({"time": {1: 2}}, "time.1 = 2: a key must be a "
                                           "string"), ({"effects": deep}, "nested more than")):
         with pytest.raises(SceneError, match=words):

@@ -35,7 +35,7 @@ import numpy as np
 from .. import guards, invariants
 from ..curve import curve_frame, frames_and_points, uniform_twist_gauge
 from ..errors import RunEnded, UnstableRun
-from ..parts import Geometry, Model, check_contribution
+from ..parts import Geometry, Model, checked
 from ..schema import Key
 from ..spectral import Grid, fft, ifft
 from ..timesteppers.fused import CovariantSymbol
@@ -122,7 +122,6 @@ class CurvatureFlow(Model):
             self._fast = _kernels.CurvatureFlowKernels(n)
             self._sigma_out = np.zeros(lay.size, dtype=complex)
         self.effects = tuple(effects)
-        self._checked = False                # the effects' first contributions checked
         #: symbol() is -((2pi/L) k + 2pi m/L)^2 (uniform gauge): the stepper may fuse its solve
         self.covariant_symbol = (CovariantSymbol(self._psi.start, g.k, np.array([-1.0 + 0j]),
                                                  self._iL, self._iw.start, turns=True)
@@ -216,14 +215,10 @@ class CurvatureFlow(Model):
         X, frames = frames_and_points(length, psi, omega, orthonormalize(frame0), x0, order=6)
         geometry = Geometry(X[None], frames[None, :, 0], np.array([length]))
         v = None
-        for effect in self.effects:
-            part = effect.contribute(t, geometry)
-            if not self._checked:            # the first: a plugin's mistake named, not summed
-                check_contribution(effect, part, geometry.X.shape)
-            part = part.value
-            if part is not None:
-                v = part[0] if v is None else v + part[0]
-        self._checked = True
+        for part in checked(self, [e.contribute(t, geometry) for e in self.effects],
+                            geometry.X.shape):
+            if part.value is not None:
+                v = part.value[0] if v is None else v + part.value[0]
         if v is None:
             return np.zeros(self.grid.n, dtype=complex)
         return np.einsum("nc,nc->n", v, frames[:, 1]) + 1j * np.einsum("nc,nc->n", v,

@@ -30,7 +30,7 @@ import numpy as np
 from .. import guards, invariants
 from ..errors import UnstableRun
 from ..frame import Deferred
-from ..parts import Geometry, Model, check_contribution
+from ..parts import Geometry, Model, checked
 from ..schema import Key, positive
 from ..twist import PROFILES
 from .base import Layout, check_finite
@@ -86,7 +86,6 @@ class KirchhoffRod(Model):
         self.exclude = int(max((e.exclude for e in self.effects if hasattr(e, "exclude")),
                                default=self.EXCLUDE))
         self.last_contributions = None
-        self._checked = False                # the effects' first contributions checked
         self._last = (None, None, None)      # (t, u, rates) of the last explicit evaluation
         self._lengths = np.array([rod.length for rod in self.rods])
         if nf > 1:
@@ -185,16 +184,13 @@ class KirchhoffRod(Model):
         """The effects' contributions on all rods (kept in ``last_contributions``) and their
         summed force density (nf, N, 3), None when every one is zero."""
         try:
-            parts = [effect.contribute(t, geometry) for effect in self.effects]
+            parts = checked(self, [effect.contribute(t, geometry) for effect in self.effects],
+                            geometry.X.shape)
         except ValueError:                  # e.g. a k-d tree of non-finite points
             if np.isfinite(geometry.X).all():
                 raise
             raise UnstableRun(math.nan if t is None else t, "non-finite positions",
                               "the solution blew up between two checks") from None
-        if not self._checked:                # the first: a plugin's mistake named, not summed
-            for effect, part in zip(self.effects, parts, strict=True):
-                check_contribution(effect, part, geometry.X.shape)
-            self._checked = True
         self.last_contributions = parts
         force = None
         for part in parts:

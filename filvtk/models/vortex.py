@@ -59,7 +59,7 @@ from ..curve import (
     uniform_twist_gauge,
 )
 from ..errors import RunEnded, UnstableRun
-from ..parts import Geometry, Model, check_contribution
+from ..parts import Geometry, Model, checked
 from ..schema import Key, positive
 from ..spectral import Grid, fft, ifft
 from ..timesteppers import get_scheme, imaginary_axis_unstable_band
@@ -171,7 +171,6 @@ class VortexFilaments(Model):
         self.circulation = np.array([f.properties.circulation for f in scene.filaments],
                                     dtype=float)
         self.effects = tuple(effects)
-        self._checked = False                # the effects' first contributions checked
         #: the effect that replaces LIA's coefficient (an interaction), if any
         self.interaction = next((e for e in self.effects if hasattr(e, "local_circulation")),
                                 None)
@@ -332,14 +331,9 @@ class VortexFilaments(Model):
             binormal(psi, frames, kappa_b)
         geometry = Geometry(X, T, length, kappa_b)
         v = None
-        for effect in self.effects:
-            part = effect.contribute(None, geometry)
-            if not self._checked:            # the first: a plugin's mistake named, not summed
-                check_contribution(effect, part, X.shape)
-            part = part.value
-            if part is not None:
-                v = part if v is None else v + part
-        self._checked = True
+        for part in checked(self, [e.contribute(None, geometry) for e in self.effects], X.shape):
+            if part.value is not None:
+                v = part.value if v is None else v + part.value
         if v is None:
             v = np.zeros_like(X)
         normal_part = _kernels.NORMAL_PART.get()
