@@ -141,6 +141,12 @@ def test_other_changes_restart():
     assert run.runs_started == 2 and run.value("TubeRadius") == 0.2
     assert "TubeRadius" not in run.overridden                  # it overrides no scene key
     assert "TubeRadius" in run.kept and "Bending" in run.kept    # the panel keeps both
+    for bad in (0.0, -1.0, float("nan")):        # accepted silently: a tube turned inside out
+        run.set_value("TubeRadius", [bad])
+        run.refresh()
+        assert run.notes.pop() == (f"TubeRadius = {bad!r}: not a value output.tube.radius "
+                                   "allows; the scene file's 0.07 is used")
+        assert run.value("TubeRadius") == 0.07 and "TubeRadius" not in run.kept
 
 
 def test_property_names_are_unique_and_cover_every_scalar_key():

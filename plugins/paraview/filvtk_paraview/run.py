@@ -37,6 +37,16 @@ class Failed(Exception):
     """Why there is no output (a message for ParaView's output window)."""
 
 
+def _allowed(spec, value) -> bool:
+    """Whether a display property's number is one its scene key allows (finite, in range)."""
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        return False
+    low_ok = spec.low is None or v > spec.low or (v == spec.low and not spec.strict)
+    return math.isfinite(v) and low_ok and (spec.high is None or v <= spec.high)
+
+
 def _without_end(data: dict) -> dict:
     return {**data, "time": {k: v for k, v in data.get("time", {}).items() if k != "end"}}
 
@@ -144,6 +154,12 @@ class SceneRun:
             return
         self.own, self.model = scene_values(own_scene), own_scene.model
         self.user = {n: v for n, v in self.user.items() if self.own.get(n) != v}
+        for p in scene_properties():          # a display value is no override: checked here
+            value = self.user.get(p.name)
+            if p.view and value is not None and not _allowed(p.spec, value[0]):
+                self.notes.append(f"{p.name} = {value[0]!r}: not a value {p.key} allows; the "
+                                  f"scene file's {self.own[p.name][0]:g} is used")
+                del self.user[p.name]
         ignored = sorted(n for n in self.user if n not in self.own)
         if ignored != self.ignored:
             self.ignored = ignored
