@@ -77,7 +77,6 @@ def _run(args, events) -> int:
     """``filvtk run``: SIGINT and SIGTERM request a clean stop between steps (exit 130, with
     a checkpoint that ``--resume`` continues); a second one interrupts at once."""
     from .events import StopRequest
-    from .simulation import run
 
     scene = _load(args)
     out = Path(args.out) if args.out else Path("out") / scene.name
@@ -85,12 +84,21 @@ def _run(args, events) -> int:
     if events is not None:
         events.extra = {"name": scene.name, "out": str(out)}
     stop = StopRequest()
-    try:        # the background writer, forked inside, inherits the handlers: it outlives a
-        #         SIGTERM to the process group and writes what the run still sends it
-        with stop.on_signals(signal.SIGINT, signal.SIGTERM):
-            result = run(scene, out, resume=args.resume, progress=progress,
-                         callbacks=[events] if events is not None else (), stop=stop,
-                         overwrite=args.overwrite)
+    # the background writer, forked inside, inherits the handlers: it outlives a SIGTERM to the
+    # process group and writes what the run still sends it; they stay while the run reports,
+    # so that a SIGTERM just after the run (its folder complete) ends nothing half-said
+    with stop.on_signals(signal.SIGINT, signal.SIGTERM):
+        return _run_and_say(args, events, scene, out, progress, stop)
+
+
+def _run_and_say(args, events, scene, out: Path, progress, stop) -> int:
+    """The run of :func:`_run` and its last line (and exit code)."""
+    from .simulation import run
+
+    try:
+        result = run(scene, out, resume=args.resume, progress=progress,
+                     callbacks=[events] if events is not None else (), stop=stop,
+                     overwrite=args.overwrite)
     except UnstableRun as err:
         kept = _kept(getattr(err, "output", None), out)
         failed = getattr(err, "output_error", None)

@@ -277,6 +277,29 @@ def _kill_when(out: Path, cmd, ready) -> None:
     proc.wait()
 
 
+SIGTERM_AFTER_THE_RUN = """
+import os, signal, sys
+from filvtk import cli
+
+said = cli._ended
+def ended(events, status, code, *args, **kw):          # the run is over, its line not said
+    os.kill(os.getpid(), signal.SIGTERM)
+    return said(events, status, code, *args, **kw)
+cli._ended = ended
+sys.exit(cli.main(["run", sys.argv[1], "--out", sys.argv[2], "--set", "time.end=0.02"]))
+"""
+
+
+def test_a_sigterm_just_after_the_run_ends_nothing_half_said(tmp_path):
+    """SIGTERM after the run, while it says how it went: the folder is complete, so the line
+    is said and the exit is 0 (it was killed there: exit 143, no word)."""
+    res = subprocess.run([sys.executable, "-c", SIGTERM_AFTER_THE_RUN,
+                          str(EXAMPLES / "shrinking_circle.toml"), str(tmp_path / "run")],
+                         capture_output=True, text=True, timeout=300)
+    assert res.returncode == 0, (res.returncode, res.stderr)
+    assert "shrinking_circle: 3 frames, 40 steps to t = 0.02" in res.stderr
+
+
 def test_kill_and_resume_is_bitwise(tmp_path):
     scene = write_scene(tmp_path / "long.toml", LONG.replace("end = 3.0", "end = 0.3"))
     ref = tmp_path / "ref"
