@@ -25,7 +25,7 @@ from typing import NoReturn
 from .errors import SceneError
 
 __all__ = ["toml_value", "Key", "Ctx", "Shown", "Params", "check_table", "did_you_mean", "freeze",
-           "positive", "walk", "to_toml", "register_check", "apply_overrides", "plain"]
+           "positive", "walk", "to_toml", "register_check", "apply_overrides", "plain", "allows"]
 
 
 @dataclass(frozen=True)
@@ -317,6 +317,17 @@ def plain(value: object, ctx: Ctx, name: str | None = None, depth: int = 0) -> o
         return {k: plain(v, ctx, f"{name}.{k}" if name else k, depth + 1)
                 for k, v in value.items()}
     return value
+
+
+def allows(key: Key, value: object) -> bool:
+    """Whether ``key`` allows ``value`` (given from Python, :func:`plain`), by the scene's own
+    check of its kind: for a setting that is not read from a scene (a display's)."""
+    ctx = Ctx(None)
+    try:
+        CHECKS[key.kind](key, plain(value, ctx), "", ctx)
+    except SceneError:
+        return False
+    return True
 
 
 def apply_overrides(raw: dict, overrides: dict[str, object], ctx: Ctx) -> None:

@@ -363,10 +363,9 @@ class Simulation:
         checkpoint file ``source`` (``run(resume=True)``), a SceneError naming it; what is not
         such a state at all is a TypeError.  Nothing is changed unless the state loads."""
         stepper = state.get("stepper") if isinstance(state, dict) else None
-        if not isinstance(stepper, dict) or "scene_key" not in state or not all(
-                k in stepper for k in ("scheme", "u", "f", "g", "dt", "t0", "nsteps")):
-            raise TypeError(f"load_state takes what state_dict() returned, not "
-                            f"{Shown.wrap(state)!r}")
+        taken = f"load_state takes what state_dict() returned, not {Shown.wrap(state)!r}"
+        if not isinstance(stepper, dict) or "scene_key" not in state or "u" not in stepper:
+            raise TypeError(taken)
         if state["scene_key"] != _scene_key(self.scene):
             if source is None:
                 raise ValueError("this state is of a simulation of another scene: load it into "
@@ -378,7 +377,10 @@ class Simulation:
         if size != np.shape(self.stepper.u):
             raise ValueError(f"this state holds {size} unknowns, this simulation "
                              f"{np.shape(self.stepper.u)}: it is not of this scene")
-        self.stepper.load_state(state["stepper"])
+        try:
+            self.stepper.load_state(stepper)
+        except KeyError:                      # the stepper's checks come first: unchanged
+            raise TypeError(taken) from None
         if "model" in state:
             self.model.load_state(state["model"])
 

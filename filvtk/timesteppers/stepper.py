@@ -172,6 +172,8 @@ class Stepper:
         ------
         ValueError
             When the state was written by another scheme or for another vector length.
+        KeyError
+            When it lacks one of its entries (nothing is changed then).
         """
         if not np.array_equal(np.asarray(state["scheme"]), self.scheme.fingerprint()):
             raise ValueError(f"the restart state was not written by scheme {self.scheme.name}")
@@ -181,9 +183,9 @@ class Stepper:
         if any(h.shape != (s, n) for h in hist.values()):
             raise ValueError(f"restart histories must have shape ({s}, n), got "
                              f"{[h.shape for h in hist.values()]}")
-        self._setup(self.scheme, self.problem, float(state["dt"]), float(state["t0"]), n,
-                    {key: state[key] for key in self.options})
-        self.nsteps = int(state["nsteps"])
+        dt, t0, nsteps = float(state["dt"]), float(state["t0"]), int(state["nsteps"])
+        self._setup(self.scheme, self.problem, dt, t0, n, {key: state[key] for key in self.options})
+        self.nsteps = nsteps
         for key, ring in (("u", self._u), ("f", self._f), ("g", self._g)):
             for i in range(s):
                 ring[(self.nsteps - i) % s][...] = hist[key][i]

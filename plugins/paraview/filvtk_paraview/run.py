@@ -23,6 +23,7 @@ import math
 
 from filvtk import load_scene
 from filvtk.errors import SceneError, UnstableRun
+from filvtk.schema import allows
 from filvtk.simulation import Simulation
 
 from .properties import overrides, scene_properties, scene_values
@@ -35,16 +36,6 @@ ERROR, WARNING = "error", "warning"
 
 class Failed(Exception):
     """Why there is no output (a message for ParaView's output window)."""
-
-
-def _allowed(spec, value) -> bool:
-    """Whether a display property's number is one its scene key allows (finite, in range)."""
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        return False
-    low_ok = spec.low is None or v > spec.low or (v == spec.low and not spec.strict)
-    return math.isfinite(v) and low_ok and (spec.high is None or v <= spec.high)
 
 
 def _without_end(data: dict) -> dict:
@@ -156,7 +147,7 @@ class SceneRun:
         self.user = {n: v for n, v in self.user.items() if self.own.get(n) != v}
         for p in scene_properties():          # a display value is no override: checked here
             value = self.user.get(p.name)
-            if p.view and value is not None and not _allowed(p.spec, value[0]):
+            if p.view and value is not None and not allows(p.spec, value[0]):
                 self.notes.append(f"{p.name} = {value[0]!r}: not a value {p.key} allows; the "
                                   f"scene file's {self.own[p.name][0]:g} is used")
                 del self.user[p.name]
