@@ -171,6 +171,26 @@ def test_link_conserved_and_writhe_relaxes():
     assert abs(writhe[0]) > 0.5 and abs(writhe[-1]) < abs(writhe[0]) / 3
 
 
+def test_writhe_and_link_are_deferred_to_the_writer():
+    """The O(N^2) writhe is computed when the frame is resolved (in run()'s writer process,
+    not in the stepping one), in its column, equal to computing it at once."""
+    import pickle
+
+    from filvtk import invariants
+    from filvtk.frame import Deferred
+
+    sim = Simulation(make_scene(THESIS, points=128, dt=2e-3, end=0.2), progress=False)
+    sim.advance(20)
+    lazy = sim.frame(resolve=False)
+    names = list(lazy.diagnostics)
+    assert [n for n, v in lazy.diagnostics.items() if isinstance(v, Deferred)] == \
+        ["writhe", "link"]
+    d = pickle.loads(pickle.dumps(lazy)).resolve().diagnostics    # as the writer gets it
+    assert list(d) == names and sim.frame().diagnostics == d
+    assert d["writhe"] == invariants.writhe(lazy.filaments[0]["X"]) and abs(d["writhe"]) > 0.5
+    assert d["link"] == d["total_twist"] + d["writhe"]
+
+
 def test_cartesian_baseline_stops_when_resolution_lost():
     scene = make_scene(THESIS, points=128, dt=2e-5, end=1.2, every=0.05,
                        formulation="cartesian", scheme="rk4")

@@ -35,6 +35,7 @@ import numpy as np
 from .. import guards, invariants
 from ..curve import curve_frame, frames_and_points, uniform_twist_gauge
 from ..errors import RunEnded, UnstableRun
+from ..frame import Deferred
 from ..parts import Geometry, Model, checked
 from ..schema import Key
 from ..spectral import Grid, fft, ifft
@@ -298,10 +299,10 @@ class CurvatureFlow(Model):
         wt = equal_arclength_w(self.grid, rho, length)
         wt -= wt.mean()                                  # mean zero, as in explicit()
         fil = filament_fields(self.grid, length, psi, omega, frame0, x0, q, wt)
-        tw = invariants.total_twist(np.broadcast_to(omega, psi.shape), length)
-        wr = invariants.writhe(fil["X"])
-        diag = {"length": [float(length)], "total_twist": float(tw), "writhe": float(wr),
-                "link": float(tw + wr),
+        tw = float(invariants.total_twist(np.broadcast_to(omega, psi.shape), length))
+        geometry = Deferred(("writhe", "link"), _writhe_and_link, fil["X"], tw)
+        diag = {"length": [float(length)], "total_twist": tw, "writhe": geometry,
+                "link": geometry,
                 "min_curvature": float(np.abs(self.grid.refine(psi, 16 * self.grid.n)).min()),
                 "max_curvature": float(fil["curvature"].max()),
                 "closure_error": float(fil.pop("_closure"))}
@@ -342,3 +343,10 @@ class CurvatureFlow(Model):
                                      f"{wmax * dt:.2g})",
                                   "the explicit twist terms need dt omega^2 < ~0.1; reduce "
                                   "time.dt or use time.gauge = 'uniform'")
+
+
+def _writhe_and_link(X: np.ndarray, twist: float) -> dict:
+    """The curve's writhe (O(N^2)) and Lk = Tw + Wr: computed when the frame is resolved
+    (:class:`filvtk.frame.Deferred`), e.g. by the background writer of :func:`filvtk.run`."""
+    wr = float(invariants.writhe(X))
+    return {"writhe": wr, "link": float(twist + wr)}
