@@ -20,7 +20,9 @@ needs to define only the ones it uses; the others cost nothing).  The order of t
 increasing, ``on_frame`` for every frame :meth:`~filvtk.simulation.Simulation.frames` yields
 (just before it yields it; the progress call for that frame's step comes first), and
 ``on_end`` once, also when the run stops early or raises.  A run that reaches its end calls
-``on_progress`` with ``step == total`` last.
+``on_progress`` with ``step == total`` last.  :func:`filvtk.run` may then call ``on_output``
+while its writer process writes the frames that are left (large N, where a frame's
+diagnostics are slow).
 
 The stop request is any callable returning True when the run is to stop; it is polled before
 every block of steps between two stability checks, so the run stops after a whole number of
@@ -46,12 +48,15 @@ from contextlib import contextmanager
 from typing import NamedTuple
 
 __all__ = ["Callback", "Dispatch", "EventStream", "Progress", "ProgressBar", "StopRequest",
-           "STATUSES"]
+           "STATUSES", "WAIT_REPORT"]
 
 #: how a run's frames ended, as ``on_end`` is told: reached the end time; stopped by the stop
 #: request; ended early by the physics (e.g. extinction, the message says why); unstable (an
 #: UnstableRun was raised); closed (the consumer stopped iterating); error (another exception)
 STATUSES = ("done", "stopped", "ended", "unstable", "closed", "error")
+
+#: seconds between two ``on_output`` calls while :func:`filvtk.run` waits for its writer
+WAIT_REPORT = 0.25
 
 
 class Progress(NamedTuple):
@@ -107,6 +112,12 @@ class Callback:
         """The frames ended: ``status`` one of :data:`STATUSES`; ``message`` says why an
         ``ended`` or ``unstable`` run stopped early (else empty)."""
 
+    def on_output(self, written: int, sent: int, finished: bool) -> None:
+        """:func:`filvtk.run` waits for its background writer after the frames ended (after
+        ``on_end``): called every :data:`WAIT_REPORT` seconds while it waits, with the frames
+        in the folder of the ``sent`` it will hold (``written == sent`` while it draws the
+        final plot), then once with ``finished``; not at all when the wait is shorter."""
+
 
 def _hooks(callbacks, name: str) -> list:
     """The bound methods ``name`` of ``callbacks`` that do something (not Callback's no-op)."""
@@ -138,6 +149,7 @@ class Dispatch:
         self.starts, self.ends = _hooks(callbacks, "on_start"), _hooks(callbacks, "on_end")
         self.progresses, self.frames = _hooks(callbacks, "on_progress"), \
             _hooks(callbacks, "on_frame")
+        self.outputs = _hooks(callbacks, "on_output")
         self.total, self.end, self.dt = total, end, dt
         self.step0, self.clock0 = step, time.perf_counter()
         self.where = None
@@ -172,6 +184,10 @@ class Dispatch:
             p = self.progress(step)
             for fn in self.ends:
                 fn(p, status, message)
+
+    def output(self, written: int, sent: int, finished: bool) -> None:
+        for fn in self.outputs:
+            fn(written, sent, finished)
 
 
 class StopRequest:
@@ -231,6 +247,7 @@ class ProgressBar(Callback):
     def __init__(self, desc: str, file=None):
         self.desc, self.file, self.bar = desc, file, None
         self._drawn = False
+        self._writing = None             # the bar of the frames still to write, at the end
 
     def on_start(self, progress: Progress) -> None:
         from tqdm import tqdm
@@ -255,6 +272,21 @@ class ProgressBar(Callback):
         if self.bar is not None:
             self.bar.close()
             self.bar = None
+
+    def on_output(self, written: int, sent: int, finished: bool) -> None:
+        """A second bar while the run waits for its writer: the frames written of those sent."""
+        from tqdm import tqdm
+
+        if finished:
+            if self._writing is not None:
+                self._writing.close()
+                self._writing = None
+            return
+        if self._writing is None:
+            self._writing = tqdm(total=sent, initial=written, unit="frame",
+                                 file=self.file or sys.stderr, dynamic_ncols=True,
+                                 desc=f"{self.desc}: writing", leave=False)
+        self._writing.update(written - self._writing.n)
 
 
 class EventStream(Callback):

@@ -20,7 +20,7 @@ import numpy as np
 
 from . import jit
 from .errors import OutputError, RunEnded, SceneError, UnstableRun
-from .events import Dispatch, ProgressBar
+from .events import WAIT_REPORT, Dispatch, ProgressBar
 from .frame import Frame
 from .guards import Guard
 from .models.base import CHECK_EVERY
@@ -210,6 +210,7 @@ class Simulation:
         self.message = ""            # why the run ended early, if it did
         self.wall_time = 0.0
         self._events = None          # the Dispatch of the frames() call under way
+        self._bar = None             # the progress bar of frames(), made at the first
         self._frame_step = -1        # the step of the last frame frames() yielded
         self._owed = None            # the step of a frame whose callbacks raised, not yielded
         self._check_start()
@@ -403,7 +404,8 @@ class Simulation:
         """The callbacks (with the progress bar when ``bar`` and :attr:`progress`)."""
         callbacks = self.callbacks
         if bar and self.progress:
-            callbacks = [*callbacks, ProgressBar(self.scene.name)]
+            self._bar = self._bar or ProgressBar(self.scene.name)
+            callbacks = [*callbacks, self._bar]
         events = Dispatch(callbacks, self.total_steps, self.scene.end, self.dt, self.step)
         if self.adaptive:
             events.where = lambda: (self.time, self.stepper.dt, self.total_steps)
@@ -639,7 +641,8 @@ def run(scene, out: str | Path, resume: bool = False, progress: bool | None = No
                           existing="replace" if overwrite else "refuse", guard=sim.guard)
     sim.guard = writer.guard.copy()               # restored from the frames kept
     try:
-        written, steps0 = write_frames(sim, writer, ckpt, resume_time)
+        written, steps0 = write_frames(sim, writer, ckpt, resume_time,
+                                       sim._dispatch(bar=True).output, WAIT_REPORT)
     except SceneError:                            # the first steps failed: a bad scene
         if not resume:
             remove_run(out, created)

@@ -140,6 +140,56 @@ def test_the_writer_skips_frames_not_after_the_last(scene, frames, tmp_path):
     out.close()                                          # idempotent
 
 
+def slow_diagnostics(monkeypatch, seconds: float) -> None:
+    """Each frame takes the writer ``seconds`` longer (as an O(N^2) writhe at large N does)."""
+    real = DiagnosticsWriter.write
+
+    def write(self, frame):
+        time.sleep(seconds)
+        return real(self, frame)
+    monkeypatch.setattr(DiagnosticsWriter, "write", write)
+
+
+def test_close_reports_the_frames_written_while_it_waits(scene, frames, tmp_path,
+                                                         monkeypatch, no_hang):
+    slow_diagnostics(monkeypatch, 0.3)
+    calls = []
+    out = BackgroundWriter(open_writer(tmp_path / "a", scene))
+    for frame, _ in frames[:4]:
+        out.write(frame)
+    out.close(lambda *call: calls.append(call), every=0.05)
+    assert calls[-1] == (4, 4, True)
+    assert all(sent == 4 and not finished for _, sent, finished in calls[:-1])
+    written = [w for w, _, _ in calls[:-1]]
+    assert written == sorted(written) and written[0] < 4 and len(set(written)) >= 3
+    assert csv_times(tmp_path / "a") == TIMES[:4]
+    calls.clear()                                 # a wait shorter than `every`: no call
+    out = BackgroundWriter(open_writer(tmp_path / "b", scene))
+    out.close(lambda *call: calls.append(call), every=30.0)
+    assert calls == []
+
+
+def test_run_reports_the_frames_left_to_write_after_the_end(scene, tmp_path, monkeypatch,
+                                                            no_hang):
+    """The progress bar's second bar: on_output after on_end, while the writer catches up."""
+    from filvtk import Callback
+
+    slow_diagnostics(monkeypatch, 0.15)
+    events = []
+
+    class Record(Callback):
+        def on_end(self, progress, status, message):
+            events.append(("end", status))
+
+        def on_output(self, written, sent, finished):
+            events.append(("output", written, sent, finished))
+
+    result = run(scene, tmp_path / "out", progress=False, callbacks=[Record()])
+    assert result.frames == 6 and events[0] == ("end", "done")
+    assert events[-1] == ("output", 6, 6, True) and len(events) > 3
+    assert all(e[0] == "output" and e[2] == 6 and not e[3] for e in events[1:-1])
+
+
 # --------------------------------------------------------------------------- errors
 def test_an_error_in_the_writer_process_is_raised_here(scene, frames, tmp_path, monkeypatch,
                                                        no_hang):

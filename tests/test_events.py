@@ -134,6 +134,27 @@ def test_callbacks_need_only_the_hooks_they_use():
     assert sim._dispatch().progresses == []
 
 
+def test_the_progress_bar_shows_the_frames_left_to_write(monkeypatch):
+    """After the steps, ProgressBar.on_output draws a second bar (frames written of those
+    sent) and closes it when told the wait is over."""
+    import io
+
+    import tqdm
+
+    from filvtk.events import ProgressBar
+
+    monkeypatch.setattr(tqdm.tqdm, "monitor_interval", 0)   # no monitor thread left behind
+    text = io.StringIO()
+    bar = ProgressBar("ring", file=text)
+    bar.on_output(1, 5, False)
+    bar.on_output(4, 5, False)
+    assert bar._writing is not None and bar._writing.n == 4 and bar._writing.total == 5
+    bar.on_output(5, 5, True)
+    assert bar._writing is None
+    assert "ring: writing" in text.getvalue() and "1/5" in text.getvalue()
+    bar.on_output(5, 5, True)                      # a second end: nothing to close
+
+
 def test_advance_alone_reports_progress_and_honours_the_stop():
     rec = Recorder()
     sim = Simulation(rod(), progress=False, callbacks=[rec])

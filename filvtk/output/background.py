@@ -157,8 +157,9 @@ class SyncWriter(_ClosedOnExit):
         """Write a checkpoint now (:meth:`OutputWriter.checkpoint`)."""
         self.writer.checkpoint(Path(path), state, frame_time)
 
-    def close(self) -> None:
-        """:meth:`OutputWriter.close` (idempotent)."""
+    def close(self, waiting=None, every: float = 0.25) -> None:
+        """:meth:`OutputWriter.close` (idempotent; nothing to wait for: ``waiting`` is not
+        called)."""
         self.writer.close()
 
 
@@ -186,7 +187,9 @@ class BackgroundWriter(_ClosedOnExit):
         ctx = multiprocessing.get_context("fork")
         self.dir, self.n_frames, self.last_time = writer.dir, writer.n_frames, writer.last_time
         self._conn, child_conn = ctx.Pipe()
-        self._process = ctx.Process(target=_serve, args=(writer, child_conn, self._conn),
+        self._written = ctx.Value("q", writer.n_frames, lock=False)   # the child's count
+        self._process = ctx.Process(target=_serve, args=(writer, child_conn, self._conn,
+                                                         self._written),
                                     name=f"filvtk-writer {writer.dir}")
         blocked = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
         try:                              # no Ctrl-C in the child before it ignores it
@@ -235,17 +238,25 @@ class BackgroundWriter(_ClosedOnExit):
             raise RuntimeError("BackgroundWriter.checkpoint after close()")
         self._send(("checkpoint", Path(path), state, frame_time))
 
-    def close(self) -> None:
+    def close(self, waiting=None, every: float = 0.25) -> None:
         """Let the child write everything sent, close the OutputWriter (final plot, fsync) and
-        exit; raise its error if it had one (idempotent)."""
+        exit; raise its error if it had one (idempotent).  ``waiting(written, sent,
+        finished)`` is called every ``every`` seconds while the child is not done (the frames
+        in the folder, of the :attr:`n_frames` it will hold), then once with ``finished``."""
         if self._closed:
             return
         self._closed = True
+        waited = False
         try:
             if not self._broken:
                 self._send(("close",))
+                while waiting is not None and not self._conn.poll(every):
+                    waited = True
+                    waiting(self._written.value, self.n_frames, False)
                 self._receive()           # ("closed",), or the error raised
         finally:
+            if waited:
+                waiting(self._written.value, self.n_frames, True)
             self._conn.close()            # the child stops at the end of what it got
             self._process.join()
 
@@ -309,8 +320,9 @@ PLOT_INTERVAL = 3.0
 INBOX_SIZE = 64
 
 
-def _serve(writer: OutputWriter, conn, parent_conn) -> None:
-    """The writer process: write what arrives, in order, until "close" or the end of the pipe."""
+def _serve(writer: OutputWriter, conn, parent_conn, written) -> None:
+    """The writer process: write what arrives, in order, until "close" or the end of the pipe
+    (the frames in the folder into the shared ``written``)."""
     parent_conn.close()                   # else the pipe never ends when the parent dies
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
@@ -333,6 +345,7 @@ def _serve(writer: OutputWriter, conn, parent_conn) -> None:
             kind = message[0]
             if kind == "frame":
                 writer.write(message[1])
+                written.value = writer.n_frames
             elif kind == "checkpoint":
                 writer.checkpoint(*message[1:])
             elif kind == "close":

@@ -18,12 +18,14 @@ from .background import background_writer
 __all__ = ["write_frames"]
 
 
-def write_frames(sim, writer, ckpt: Path, resume_time: float | None) -> tuple[int, int]:
+def write_frames(sim, writer, ckpt: Path, resume_time: float | None, waiting=None,
+                 every: float = 0.25) -> tuple[int, int]:
     """Write the frames of ``sim`` (a :class:`~filvtk.simulation.Simulation`) through the
     OutputWriter ``writer``, with a checkpoint to ``ckpt`` every ``output.checkpoint_every``,
     at the end and where the physics or a stop request ends the run; frames at or before
-    ``resume_time`` are already in the folder.  Returns (frames written, the step it started
-    from)."""
+    ``resume_time`` are already in the folder.  ``waiting``: called while a background writer
+    finishes (:meth:`BackgroundWriter.close <filvtk.output.background.BackgroundWriter.close>`).
+    Returns (frames written, the step it started from)."""
     scene = sim.scene
     frames_per_ckpt = max(1, round(scene.output.checkpoint_every / scene.output.every))
     written, steps0 = 0, sim.step
@@ -47,6 +49,7 @@ def write_frames(sim, writer, ckpt: Path, resume_time: float | None) -> tuple[in
                     frames.throw(err)                # the end callbacks hear how it ended
             if sim.stopped:
                 output.checkpoint(ckpt, sim.state_dict(), sim.output_time)
+            output.close(waiting, every)
     except (UnstableRun, OutputError) as err:
         if isinstance(err, UnstableRun) and steps0 == 0 and err.time == 0.0:
             raise sim._start_error(err) from None     # the writer's guard on the first frame
