@@ -26,17 +26,22 @@ AXIS_0, AXIS_1, AXIS_2 = np.array([0]), np.array([1]), np.array([2])
 
 
 def _choose_backend() -> str:
+    from .errors import SceneError
+
     wanted = os.environ.get("FILVTK_FFT", "").strip().lower()
     if wanted not in ("", "numpy", "pyfftw"):
-        raise ValueError(f"FILVTK_FFT={wanted!r}: allowed values are 'numpy' and 'pyfftw'")
+        raise SceneError("allowed values are 'numpy', 'pyfftw' or unset (pyfftw when "
+                         "installed)", key="FILVTK_FFT (environment)",
+                         value=os.environ["FILVTK_FFT"])
     if wanted == "numpy":
         return "numpy"
     try:
         _import_pyfftw()
     except ImportError:
         if wanted == "pyfftw":
-            raise ImportError("FILVTK_FFT=pyfftw but pyfftw is not installed: "
-                              "pip install 'filvtk[fft]'") from None
+            raise SceneError("pyfftw is not installed: pip install 'filvtk[fft]', or unset it",
+                             key="FILVTK_FFT (environment)",
+                             value=os.environ["FILVTK_FFT"]) from None
         return "numpy"
     return "pyfftw"
 

@@ -6,6 +6,7 @@ import sys
 
 import numpy as np
 import pytest
+from conftest import ROOT
 
 from filvtk import spectral
 from filvtk.spectral import Grid
@@ -125,3 +126,19 @@ def test_pyfftw_is_imported_without_its_dask_and_scipy_interfaces():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=True, env={k: v for k, v in os.environ.items() if k != "FILVTK_FFT"})
     assert out.stdout.split() == ["pyfftw", "False", "False", "1.0"]
+
+
+@pytest.mark.parametrize("value, hide, said", [
+    ("fast", False, "FILVTK_FFT (environment) = 'fast': allowed values are 'numpy', 'pyfftw'"),
+    ("pyfftw", True, "FILVTK_FFT (environment) = 'pyfftw': pyfftw is not installed: pip "
+                     "install 'filvtk[fft]', or unset it")])
+def test_a_bad_fft_backend_is_one_line_and_exit_2(value, hide, said):
+    """FILVTK_FFT that cannot be had is a user's mistake (as FILVTK_JIT's is), not a
+    traceback; ``hide``: pyfftw made unimportable."""
+    code = ("import sys\n" + ("sys.modules['pyfftw'] = None\n" if hide else "") +
+            "from filvtk.cli import entry\nsys.argv = ['filvtk', 'validate', "
+            f"{str(ROOT / 'examples' / 'shrinking_circle.toml')!r}]\nentry()\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         env=dict(os.environ, FILVTK_FFT=value))
+    assert out.returncode == 2 and out.stderr.count("\n") == 1, out.stderr
+    assert said in out.stderr and "Traceback" not in out.stderr
