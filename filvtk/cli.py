@@ -486,12 +486,33 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+#: options whose value may begin with a minus sign that argparse would take for an option
+#: (``--clim -2,2``: "-2,2" is not a number to argparse)
+SIGNED_VALUES = ("--clim",)
+
+
+def _signed_values(argv: list[str]) -> list[str]:
+    """``--clim -2,2`` as ``--clim=-2,2`` (a value that begins with "-" and a digit or ".")."""
+    out, i = [], 0
+    while i < len(argv):
+        arg = argv[i]
+        value = argv[i + 1] if i + 1 < len(argv) else ""
+        if arg in SIGNED_VALUES and len(value) > 1 and value[0] == "-" and \
+                (value[1].isdigit() or value[1] == "."):
+            out.append(f"{arg}={value}")
+            i += 2
+            continue
+        out.append(arg)
+        i += 1
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
     import warnings
 
     warnings.formatwarning = lambda message, *args, **kw: f"filvtk: warning: {message}\n"
     parser = build_parser()
-    args = parser.parse_args(argv)
+    args = parser.parse_args(_signed_values(sys.argv[1:] if argv is None else list(argv)))
     try:
         return args.func(args)
     except SceneError as err:

@@ -461,3 +461,16 @@ def test_self_crossing_rod_stops_with_exit_3(tmp_path):
     assert "self-contact" in line and "t = " in line
     with h5py.File(tmp_path / "o" / "checkpoint.h5", "r") as h5:
         assert h5.attrs["frame_time"] < 1.1 and np.isfinite(h5["stepper"]["u"][...]).all()
+
+
+@pytest.mark.parametrize("given, clim", [("-2,2", "-2,2"), ("-.5,1", "-.5,1"), ("0,3", "0,3"),
+                                         ("p2,p98", "p2,p98")])
+def test_a_colour_range_may_begin_with_a_minus_sign(given, clim):
+    """render --clim -2,2 (as its help says) is the range -2 .. 2, not an unknown option."""
+    from filvtk.cli import _signed_values, build_parser
+
+    args = build_parser().parse_args(_signed_values(["render", "out/x", "--clim", given,
+                                                     "--azimuth", "-30", "--quiet"]))
+    assert (args.clim, args.azimuth, args.quiet) == (clim, -30.0, True)
+    assert _signed_values(["render", "d", "--clim", "--quiet"]) == \
+        ["render", "d", "--clim", "--quiet"]                  # an option stays one
