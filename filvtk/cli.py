@@ -538,11 +538,12 @@ def entry() -> None:
     the end of the process without the interpreter's teardown, which after a compiled run
     only frees memory, for 0.15-0.2 s (every command has closed its files, and joined its
     writer process, before it returns).  A process with other threads alive (a sweep's
-    cluster) ends the usual way, after them."""
+    cluster; tqdm's monitor of the progress bar does not count) ends the usual way, after
+    them."""
     code = main()
-    import threading
+    from .events import other_threads
 
-    if threading.active_count() > 1:
+    if other_threads():
         sys.exit(code)
     import atexit
     import os

@@ -130,6 +130,15 @@ def _hooks(callbacks, name: str) -> list:
     return found
 
 
+def other_threads() -> list[threading.Thread]:
+    """The threads of this process besides the calling one and tqdm's monitor, which the first
+    progress bar of a process starts and leaves running (a daemon that takes only tqdm's own
+    lock): what keeps a fork from being safe, or the process from ending at once."""
+    monitor = getattr(sys.modules.get("tqdm._monitor"), "TMonitor", None)
+    return [t for t in threading.enumerate() if t is not threading.current_thread()
+            and not (monitor is not None and isinstance(t, monitor))]
+
+
 class Dispatch:
     """The callbacks of one run, sorted by hook, with the run's wall clock.
 

@@ -433,3 +433,20 @@ def test_a_process_with_other_threads_writes_in_its_own_process(scene, tmp_path)
         stop.set()
         other.join()
     assert background_available()
+
+
+def test_a_progress_bar_shown_before_leaves_the_next_run_in_the_background(scene, tmp_path):
+    """tqdm leaves its monitor thread running after the first bar of a process: a second run
+    with a progress bar still writes in a background process (its folder as the first's)."""
+    first = run(scene, tmp_path / "a", progress=True)
+    from tqdm import tqdm
+
+    if tqdm.monitor_interval:                  # the monitor exists unless tqdm is told not to
+        assert any(t.name == "tqdm_monitor" for t in threading.enumerate())
+    assert background_available()
+    out = background_writer(open_writer(tmp_path / "c", scene))
+    assert isinstance(out, BackgroundWriter)
+    out.close()
+    second = run(scene, tmp_path / "b", progress=True)
+    assert first.frames == second.frames == 6
+    assert csv_times(tmp_path / "a") == csv_times(tmp_path / "b") == TIMES

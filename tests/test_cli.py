@@ -194,6 +194,20 @@ def test_the_command_ends_with_its_exit_code_after_its_handlers_and_output(args,
     assert ("error" in res.stderr) == (code != 0)
 
 
+def test_a_run_with_its_progress_bar_also_ends_at_once(tmp_path):
+    """tqdm's monitor thread, which the bar leaves running, does not keep the command from
+    ending without the interpreter's teardown (os._exit)."""
+    probe = "import os\nreal = os._exit\n" \
+        "os._exit = lambda code: (print('ended at once', flush=True), real(code))\n" + ENTRY_PROBE
+    scene = write_scene(tmp_path / "short.toml", SHORT)
+    res = subprocess.run([sys.executable, "-c", probe, "run", str(scene), "--out",
+                          str(tmp_path / "out"), "--progress"], capture_output=True, text=True,
+                         timeout=120, stdin=subprocess.DEVNULL)
+    assert res.returncode == 0, res.stderr
+    assert "step/s" in res.stderr                     # the bar was drawn
+    assert res.stdout.rstrip().endswith("exit handler ran\nended at once"), res.stdout
+
+
 # --- the output folder of interface section 3 ----------------------------------------------------
 @pytest.fixture(scope="module")
 def short_run(tmp_path_factory):

@@ -53,6 +53,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from ..errors import OutputError, output_error
+from ..events import other_threads
 from . import OutputWriter
 from .folder import remove_temp_files
 from .vtp import TIME_TOL
@@ -70,8 +71,10 @@ ENV_VAR = "FILVTK_BACKGROUND_OUTPUT"
 def background_available() -> bool:
     """Whether :func:`background_writer` forks: on Linux, from a process with one thread (a
     fork copies no other thread, so a lock one of them holds would never be released in the
-    child: a Jupyter kernel writes in its own process), unless ``FILVTK_BACKGROUND_OUTPUT=0``."""
-    return (sys.platform == "linux" and threading.active_count() == 1
+    child: a Jupyter kernel writes in its own process), unless ``FILVTK_BACKGROUND_OUTPUT=0``.
+    tqdm's monitor thread, which a progress bar leaves running for good, does not count: it
+    holds only tqdm's lock, which the writer process never takes."""
+    return (sys.platform == "linux" and not other_threads()
             and os.environ.get(ENV_VAR, "1").strip() != "0")
 
 
