@@ -20,7 +20,7 @@ import numpy as np
 
 from . import jit
 from .errors import OutputError, RunEnded, SceneError, UnstableRun
-from .events import WAIT_REPORT, Dispatch, ProgressBar
+from .events import Dispatch, ProgressBar
 from .frame import Frame
 from .guards import Guard
 from .models.base import CHECK_EVERY
@@ -642,7 +642,7 @@ def run(scene, out: str | Path, resume: bool = False, progress: bool | None = No
     sim.guard = writer.guard.copy()               # restored from the frames kept
     try:
         written, steps0 = write_frames(sim, writer, ckpt, resume_time,
-                                       sim._dispatch(bar=True).output, WAIT_REPORT)
+                                       sim._dispatch(bar=True).output)
     except SceneError:                            # the first steps failed: a bad scene
         if not resume:
             remove_run(out, created)

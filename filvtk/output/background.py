@@ -53,7 +53,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from ..errors import OutputError, output_error
-from ..events import other_threads
+from ..events import WAIT_REPORT, other_threads
 from . import OutputWriter
 from .folder import remove_temp_files
 from .vtp import TIME_TOL
@@ -160,7 +160,7 @@ class SyncWriter(_ClosedOnExit):
         """Write a checkpoint now (:meth:`OutputWriter.checkpoint`)."""
         self.writer.checkpoint(Path(path), state, frame_time)
 
-    def close(self, waiting=None, every: float = 0.25) -> None:
+    def close(self, waiting=None) -> None:
         """:meth:`OutputWriter.close` (idempotent; nothing to wait for: ``waiting`` is not
         called)."""
         self.writer.close()
@@ -241,7 +241,7 @@ class BackgroundWriter(_ClosedOnExit):
             raise RuntimeError("BackgroundWriter.checkpoint after close()")
         self._send(("checkpoint", Path(path), state, frame_time))
 
-    def close(self, waiting=None, every: float = 0.25) -> None:
+    def close(self, waiting=None, every: float = WAIT_REPORT) -> None:
         """Let the child write everything sent, close the OutputWriter (final plot, fsync) and
         exit; raise its error if it had one (idempotent).  ``waiting(written, sent,
         finished)`` is called every ``every`` seconds while the child is not done (the frames

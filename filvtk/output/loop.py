@@ -18,8 +18,8 @@ from .background import background_writer
 __all__ = ["write_frames"]
 
 
-def write_frames(sim, writer, ckpt: Path, resume_time: float | None, waiting=None,
-                 every: float = 0.25) -> tuple[int, int]:
+def write_frames(sim, writer, ckpt: Path, resume_time: float | None, waiting=None
+                 ) -> tuple[int, int]:
     """Write the frames of ``sim`` (a :class:`~filvtk.simulation.Simulation`) through the
     OutputWriter ``writer``, with a checkpoint to ``ckpt`` every ``output.checkpoint_every``,
     at the end and where the physics or a stop request ends the run; frames at or before
@@ -49,7 +49,7 @@ def write_frames(sim, writer, ckpt: Path, resume_time: float | None, waiting=Non
                     frames.throw(err)                # the end callbacks hear how it ended
             if sim.stopped:
                 output.checkpoint(ckpt, sim.state_dict(), sim.output_time)
-            output.close(waiting, every)
+            output.close(waiting)
     except (UnstableRun, OutputError) as err:
         if isinstance(err, UnstableRun) and steps0 == 0 and err.time == 0.0:
             raise sim._start_error(err) from None     # the writer's guard on the first frame
