@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 from conftest import need
 
-from filvtk.app.plot import pick_columns
+from filvtk.app.plot import pick_columns, plottable_columns
 from filvtk.output.reader import read_run
 
 
@@ -228,6 +228,18 @@ def test_two_runs_compared_side_by_side(page, site):
     page.locator("#time-slider .v-slider-thumb").focus()
     page.keyboard.press("End")
     ab.wait_text(page, "#cmp-text", "frame 6 / 6")
+    shown = pick_columns(read_run(site["data"] / "circle_a").diagnostics)
+    extra = [c for c in plottable_columns(read_run(site["data"] / "circle_a").diagnostics)
+             if c not in shown][:3]
+    for column in extra:                                           # a taller plot column
+        page.fill("#cmp-plot-columns", column)
+        page.get_by_role("option", name=column, exact=True).click()
+        page.keyboard.press("Escape")
+    page.wait_for_function("document.querySelectorAll('#cmp-plot-svg .plot-panel-name')"
+                           f".length == {len(shown) + len(extra)}")
+    assert len(shown) + len(extra) >= 6
+    # both views, the time row and the run bar in sight at 1400 x 900 without scrolling
+    assert page.evaluate("[document.documentElement.scrollHeight, window.scrollY]") == [900, 0]
     colours = set(page.eval_on_selector_all("#cmp-plot-svg polyline",
                                             "ls => ls.map(l => l.getAttribute('stroke'))"))
     assert colours == {"#7fc8f8", "#ffb86b"}

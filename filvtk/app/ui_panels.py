@@ -147,8 +147,8 @@ def compare_tab(dash, remote_view):
         with v3.VCol(cols=4, classes="pa-1"):
             remote_view(dash.compare.view, "cmp-view", COMPARE_HEIGHT)
             html.Div("{{ cmp_text }}", id="cmp-text", style=MONO)
-        with v3.VCol(cols=4, classes="pa-1",
-                     style=f"max-height: calc({PANEL_HEIGHT} - 60px); overflow-y: auto"):
+        with v3.VCol(cols=4, classes="pa-1",        # no taller than a view and its text line
+                     style=f"max-height: calc({COMPARE_HEIGHT} + 26px); overflow-y: auto"):
             _plot(dash, "cmp-plot")
 
 
