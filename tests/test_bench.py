@@ -104,6 +104,32 @@ def test_spatial_convergence_is_spectral(curvature_flow_study):
     assert err[128] < err[64] / 30
 
 
+def test_a_curve_compared_from_another_base_point_is_the_same_curve():
+    """The slid distance finds the shift along the curve between two base points."""
+    from filvtk.bench.models import _max_distance, _slid_distance
+
+    a = np.linspace(0, 2 * np.pi, 256, endpoint=False)
+
+    def curve(s):
+        return np.stack([np.sin(2 * s), np.cos(s), np.sin(s) + 2 * np.cos(2 * s)], axis=1)
+
+    assert _max_distance(curve(a + 0.3), curve(a)) > 0.5
+    assert _slid_distance(curve(a + 0.3), curve(a)) < 1e-10
+    bumped = curve(a + 0.3) + [0.0, 0.0, 1e-3]
+    assert _slid_distance(bumped, curve(a)) == pytest.approx(1e-3, rel=1e-3)
+
+
+def test_k_tau_is_measured_against_the_same_curve():
+    """k-tau pins the tangential velocity at the base point (k1k2w: mean zero): compared
+    after the slide along the curve, its shape at t* is that of the reference to the
+    spatial error of N = 128 (it read 0.74 compared point by point)."""
+    study = run_entry(CURVATURE_FLOW, quick=True, methods=["ktau sbdf4"], log=lambda *a: None)
+    runs = [r for r in study["runs"] if r["N"] == 128 and r["status"] == "ok"]
+    finest = max(runs, key=lambda r: r["steps"])
+    assert finest["errors"]["shape"] < 1e-3
+    assert study["orders"]["ktau sbdf4"]["shape"] > 2.5         # 2.9 quick, 3.86 in full
+
+
 def test_vortex_collapse_time_converges_at_second_order():
     """CNLF, N = 256: the time the curvature reaches 5 converges to about 0.7729, at order
     ~2 by dt ~ 6e-4 (1.8 measured; 1.1 between dt = 2.5e-3 and 1.25e-3)."""

@@ -221,9 +221,12 @@ def plot(results: dict, path: Path) -> Path:
     from matplotlib.ticker import LogLocator, NullFormatter, NullLocator
 
     for ax in axes:                          # minor tick labels of a short log axis overlap
-        ax.xaxis.set_major_locator(LogLocator(base=10.0, subs=(1.0, 2.0, 5.0)))
+        lo, hi = ax.get_xlim()               # 1, 2, 5 labelled over up to 2.5 decades, else 1
+        labelled = (1.0, 2.0, 5.0) if lo <= 0 or np.log10(hi / lo) <= 2.5 else (1.0,)
+        ax.xaxis.set_major_locator(LogLocator(base=10.0, subs=labelled))
         ax.xaxis.set_major_formatter(lambda x, _: f"{x:g}")
-        ax.xaxis.set_minor_locator(NullLocator())
+        ax.xaxis.set_minor_locator(NullLocator() if len(labelled) > 1 else
+                                   LogLocator(base=10.0, subs=(2.0, 5.0)))
         ax.xaxis.set_minor_formatter(NullFormatter())
     ax = axes[-1]
     primary = results["primary"]

@@ -24,7 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..curve import resample_equal_arclength
+from ..curve import TWO_PI, resample_equal_arclength
 from ..scene import load_scene, scene_from_dict
 from ..spectral import Grid, ifft
 from .common import Run
@@ -106,6 +106,31 @@ def _max_distance(X: np.ndarray, Y: np.ndarray) -> float:
     return float(np.sqrt(((X - Y) ** 2).sum(axis=1)).max())
 
 
+def _slid_distance(X: np.ndarray, Y: np.ndarray) -> float:
+    """max |X(a_j) - Y(a_j + d)| at the slide d along Y that brings them closest (Y
+    trigonometrically interpolated; least squares in d): the distance of two curves given at
+    equal arclength from base points that are different material points (the k-tau and
+    x-y-z formulations pin the tangential velocity at the base point, k1k2w takes it with mean
+    zero, so their base points slide apart along the curve)."""
+    from scipy.optimize import minimize_scalar
+
+    n = Y.shape[0]
+    h = TWO_PI / n
+    coef = np.fft.fft(Y, axis=0)
+    k = np.fft.fftfreq(n, 1.0 / n)
+
+    def slid(d: float) -> np.ndarray:
+        phase = np.exp(1j * k * d)
+        if n % 2 == 0:
+            phase[n // 2] = np.cos(0.5 * n * d)          # the real Nyquist mode, shifted
+        return np.fft.ifft(coef * phase[:, None], axis=0).real
+
+    d0 = h * int(np.argmin(((Y - X[0]) ** 2).sum(axis=1)))
+    best = minimize_scalar(lambda d: float(((X - slid(d)) ** 2).sum()), method="bounded",
+                           bounds=(d0 - 2 * h, d0 + 2 * h), options={"xatol": 1e-13})
+    return _max_distance(X, slid(best.x))
+
+
 # --- curvature flow -----------------------------------------------------------------------------
 T_STAR = 0.75
 CF_REF_POINTS = 512
@@ -130,11 +155,13 @@ def _cf_quantity(run: Run) -> dict | None:
         X = resample_equal_arclength(dense, CF_REF_POINTS)[0]
     else:
         X = grid.refine(X.T, CF_REF_POINTS).T
-    return {"length": float(frame.diagnostics["length"][0]), "X": X}
+    return {"length": float(frame.diagnostics["length"][0]), "X": X,
+            "slides": run.sim.scene.formulation != "k1k2w"}
 
 
 def _cf_errors(q: dict, ref: dict) -> dict[str, float]:
-    return {"shape": _max_distance(q["X"], ref["X"]), "length": abs(q["length"] - ref["length"])}
+    shape = _slid_distance(q["X"], ref["X"]) if q["slides"] else _max_distance(q["X"], ref["X"])
+    return {"shape": shape, "length": abs(q["length"] - ref["length"])}
 
 
 #: spectral tail above which an explicit run counts as unstable (as in filvtk.bench.dtmax)
@@ -147,16 +174,18 @@ CURVATURE_FLOW = Entry(
     name="curvature_flow",
     title="motion by curvature of the thesis curve, to t* = 0.75",
     quantity_doc="shape: max |X - X_ref| at t* (Fourier-interpolated to the reference grid, "
-                 "same base point); length: |L(t*) - L_ref(t*)|",
+                 "same base point; k-tau and x-y-z, whose base point is another material "
+                 "point: at the slide along the curve that brings them closest); length: "
+                 "|L(t*) - L_ref(t*)|",
     end=T_STAR, scene=_cf_scene, quantity=_cf_quantity, errors=_cf_errors,
     methods=tuple(Method(s) for s in _IMEX) + (Method("sbdf4", "ktau"), Method("sbdf2", "ktau"),
                                                Method("rk4", "cartesian")),
     sweeps={"k1k2w": Sweep((64, 128, 256), (15, 30, 60, 120, 240, 480, 960, 1920)),
             "ktau": Sweep((64, 128, 256), (15, 30, 60, 120, 240, 480, 960, 1920)),
-            "cartesian": Sweep((32, 64, 128), (750, 1500, 3000, 6000, 12000))},
+            "cartesian": Sweep((64, 128), (750, 1500, 3000, 6000, 12000))},
     quick={"k1k2w": Sweep((64, 128), (60, 120, 240, 480, 960)),
            "ktau": Sweep((64, 128), (60, 120, 240, 480, 960)),
-           "cartesian": Sweep((32, 64), (750, 1500, 3000))},
+           "cartesian": Sweep((64,), (750, 1500, 3000))},
     reference=Reference(CF_REF_POINTS, 6000, Method("sbdf4")),
     quick_reference=Reference(256, 3000, Method("sbdf4")),
     tail_limit=TAIL_LIMIT,
