@@ -88,7 +88,9 @@ def test_sbdf_orders_on_the_thesis_curve(curvature_flow_study):
 
 def test_work_precision_favours_the_high_order_scheme(curvature_flow_study):
     runs = curvature_flow_study["runs"]
-    assert all(r["status"] == "ok" for r in runs)                 # no k1k2w run went unstable
+    assert all(r["status"] == "ok" for r in runs if r["method"] != "sbdf1")   # none unstable
+    coarse = [r for r in runs if r["method"] == "sbdf1" and r["status"] != "ok"]
+    assert coarse and all("closure_error" in r["message"] and r["dt"] > 6e-3 for r in coarse)
     best = recommend(runs, "length")
     assert best["1e-05"] is not None and best["1e-05"]["method"] != "sbdf1"
     fronts = {m: pareto(runs, "shape", m) for m in ("sbdf1", "sbdf4")}
@@ -128,6 +130,19 @@ def test_k_tau_is_measured_against_the_same_curve():
     finest = max(runs, key=lambda r: r["steps"])
     assert finest["errors"]["shape"] < 1e-3
     assert study["orders"]["ktau sbdf4"]["shape"] > 2.5         # 2.9 quick, 3.86 in full
+
+
+def test_a_run_whose_last_frame_breaks_an_invariant_is_a_missing_point():
+    """The clover rod with SBDF3 at dt = 0.01 reaches t* with a writhe off by 5 but a curve
+    that no longer closes: unstable, as filvtk run says (exit 3), not an error value."""
+    from filvtk.bench.accuracy import measure
+    from filvtk.bench.models import KIRCHHOFF, Method
+
+    row, quantity = measure(KIRCHHOFF, 256, 75, Method("sbdf3"))
+    assert row["status"] == "unstable" and quantity is None
+    assert "closure_error = 0.929 > 0.05" in row["message"]
+    row, quantity = measure(KIRCHHOFF, 256, 300, Method("sbdf3"))     # the example's dt
+    assert row["status"] == "ok" and abs(quantity["writhe"] - 0.7317) < 1e-3
 
 
 def test_vortex_collapse_time_converges_at_second_order():

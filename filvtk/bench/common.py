@@ -154,11 +154,20 @@ def timed_run(scene, target: int | None = None,
     one (its repetitions are identical) is returned in ``Run.probe``.  ``tail_limit``: the
     explicit baseline's resolution guard (:func:`build`).  A run shorter than ``min_time``
     is repeated from the initial state, up to ``max_repeats`` runs, and the fastest is kept.
+    The model's invariants (:mod:`filvtk.guards`) are checked on the first and the last
+    frame, untimed, as a run with those frames checks them: a run whose end breaks one (e.g.
+    a frame that no longer closes at too large a dt) is unstable, not a result.
     """
     sim, setup = build(scene, tail_limit)
     target = sim.total_steps if target is None else target
     start = sim.state_dict()
+    guard = sim.guard.copy()
     walls, status, message, p = [], "ok", "", None
+    try:
+        with np.errstate(all="ignore"):
+            guard.check(sim.frame())
+    except UnstableRun as err:
+        return Run(sim, "unstable", str(err), 0, 0.0, setup, 0, p)
     while len(walls) < max_repeats and (not walls or sum(walls) < min_time):
         if walls:
             sim.load_state(start)             # exact restart: the same run again
@@ -166,6 +175,9 @@ def timed_run(scene, target: int | None = None,
         t0 = time.perf_counter()
         try:
             walls.append(march(sim, target, p))
+            if len(walls) == 1:               # the repetitions are the same run
+                with np.errstate(all="ignore"):
+                    guard.check(sim.frame())
         except RunEnded as end:
             walls.append(time.perf_counter() - t0)
             status, message = "ended", str(end)
