@@ -11,8 +11,9 @@ cost of the self-contact force.
    within 0.02 and its final centreline within 0.05 (largest distance between corresponding
    nodes) of the scene's run at dt = 0.00125.  Target: the largest such dt >= 0.005.
 3. ``contact``: cost of one contact evaluation (Verlet list reused) and of one neighbour-list
-   rebuild (k-d tree) for N = 256 ... 4096 nodes: a rod at the clover's node spacing whose two
-   strands lie 6.5 spacings apart along its length, so the pairs per node stay constant: O(N).
+   rebuild (the compiled cell list; a k-d tree without numba) for N = 256 ... 4096 nodes: a
+   rod at the clover's node spacing whose two strands lie 6.5 spacings apart along its
+   length, so the pairs per node stay constant: O(N).
 
 Prints one JSON document; writes ``rod.png`` (contact cost against N, the dt sweep).
 
@@ -155,7 +156,8 @@ def plot(result: dict, path: Path) -> None:
     rows = result["contact"]["sizes"]
     n = np.array([r["N"] for r in rows])
     ax1.loglog(n, [r["evaluate_us"] for r in rows], "o-", label="evaluate (list reused)")
-    ax1.loglog(n, [r["rebuild_us"] for r in rows], "s-", label="list rebuild (k-d tree)")
+    ax1.loglog(n, [r["rebuild_us"] for r in rows], "s-",
+               label="list rebuild (cell list; k-d tree without numba)")
     ax1.loglog(n, rows[0]["evaluate_us"] * n / n[0], "k:", label="O(N)")
     ax1.set(xlabel="N", ylabel="time [us]", title="self-contact cost, two strands in contact")
     _label_ticks(ax1, n)
