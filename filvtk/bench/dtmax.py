@@ -6,10 +6,14 @@ drawn beside (theory 3.5); then every other IMEX scheme in the k1k2w formulation
 Also measures steps per second of k1k2w SBDF4 at N = 256.
 
 What "stable" means (:func:`is_stable`): the run reaches its end with finite values and a
-bounded, smooth result -- inside the ball that held the initial curve (the maximum principle
-of motion by curvature), 0 < L <= L(0), and the top third of the Fourier spectrum of X below
-TAIL_LIMIT of its largest mode.  The smoothness test matters: an explicit run above its limit
-does not always overflow, its high modes can saturate into a rough curve of the wrong length.
+bounded, smooth result that a run accepts -- its frames keep the model's invariants (the
+guards of ``filvtk run``: above all, the curve rebuilt from its curvatures closes), the curve
+stays inside the ball that held the initial curve (the maximum principle of motion by
+curvature), 0 < L <= L(0), and the top third of the Fourier spectrum of X is below
+TAIL_LIMIT of its largest mode.  Without the guards a k1k2w run to t = 1 counted as stable at
+8 steps, with a curve that missed closing by 1.9.  The smoothness test matters: an explicit
+run above its limit does not always overflow, its high modes can saturate into a rough curve
+of the wrong length.
 The explicit method is measured to t = 0.5 (all N) and t = 1.0 (N <= 256): by t = 1 its
 clustered grid no longer resolves the curve at N = 128 whatever dt (theory 3.3).  The largest
 stable dt is bracketed geometrically and bisected on the number of steps to 5 %
@@ -77,27 +81,35 @@ def _extent(frame) -> tuple[np.ndarray, float, float]:
 
 def outcome(method: str, n: int, steps: int, end: float) -> str:
     """How a run to ``end`` with ``steps`` steps goes: "stable" (reached ``end`` bounded and
-    smooth), "unstable" (UnstableRun), "ended" (the extinction guard stopped it early: dt too
-    large for the shrinking curve), "unbounded" (outside the initial ball, or L grew) or
-    "rough" (spectral tail above TAIL_LIMIT).
+    smooth, its invariants held), "unstable" (UnstableRun), "ended" (the extinction guard
+    stopped it early: dt too large for the shrinking curve), "unresolved" (the last frame
+    breaks an invariant the run checks, :mod:`filvtk.guards`, e.g. the curve rebuilt from its
+    curvatures no longer closes: ``filvtk run`` stops it with exit 3), "unbounded" (outside
+    the initial ball, or L grew) or "rough" (spectral tail above TAIL_LIMIT).
 
     The explicit method's own resolution guard runs at TAIL_LIMIT (it stops a growing run
     early).  Bounded is the maximum principle of motion by curvature: the curve stays in the
     ball about its initial centroid that held it at t = 0, and 0 < L <= L(0).
     """
     sim, _ = build(thesis_scene(n, steps, end, **ALL_METHODS[method]), tail_limit=TAIL_LIMIT)
-    center, radius, length = _extent(sim.frame())
+    guard, start = sim.guard.copy(), sim.frame()
+    center, radius, length = _extent(start)
     with np.errstate(all="ignore"):
         try:
+            guard.check(start)
             sim.advance(sim.total_steps)
         except UnstableRun:
             return "unstable"
         except RunEnded:
             return "ended"
         frame = sim.frame()
-    X = frame.filaments[0]["X"]
-    if not np.all(np.isfinite(X)):
-        return "unstable"
+        X = frame.filaments[0]["X"]
+        if not np.all(np.isfinite(X)):
+            return "unstable"
+        try:
+            guard.check(frame)
+        except UnstableRun:
+            return "unresolved"
     inside = np.sqrt(((X - center) ** 2).sum(axis=1)).max() <= radius * (1 + 1e-6)
     if not (inside and 0.0 < frame.diagnostics["length"][0] <= length * (1 + 1e-9)):
         return "unbounded"
