@@ -266,16 +266,18 @@ def test_explicit_dt_max_scales_like_h2_while_k1k2w_does_not():
     assert 0.5 / dtmax.MIN_STEPS > 40 * explicit[1]["dt_max"]
 
 
-def test_a_dt_whose_curve_no_longer_closes_is_not_stable():
+def test_a_stable_dt_whose_curve_no_longer_closes_is_not_one_a_run_accepts():
     """To t = 1 (the curvature's zero at t = 1.015) eight k1k2w SBDF4 steps stay bounded and
-    smooth, but the curve rebuilt from the curvatures misses closing by far, which the run's
-    closure guard stops (exit 3): "unresolved", not stable.  The largest dt a run accepts
-    there is about 0.02, still hundreds of times the explicit method's (2.9e-5)."""
+    smooth (stable), but the curve rebuilt from the curvatures misses closing by far, which
+    the run's closure guard stops (exit 3): "unresolved" when guarded.  The largest dt a run
+    accepts there is about 0.02, still hundreds of times the explicit method's (2.9e-5)."""
     from filvtk.bench import dtmax
 
-    assert dtmax.outcome("k1k2w", 128, 8, 1.0) == "unresolved"
-    assert dtmax.outcome("k1k2w", 128, 64, 1.0) == "stable"
-    dt, why = dtmax.largest_stable_dt("k1k2w", 128, 1.0, *dtmax.search_start("k1k2w", 128, 1.0))
+    assert dtmax.outcome("k1k2w", 128, 8, 1.0) == "stable"
+    assert dtmax.outcome("k1k2w", 128, 8, 1.0, guarded=True) == "unresolved"
+    assert dtmax.outcome("k1k2w", 128, 64, 1.0, guarded=True) == "stable"
+    dt, why = dtmax.largest_stable_dt("k1k2w", 128, 1.0, *dtmax.search_start("k1k2w", 128, 1.0),
+                                      guarded=True)
     assert 0.015 < dt < 0.03 and why == "unresolved"
 
 

@@ -6,14 +6,15 @@ drawn beside (theory 3.5); then every other IMEX scheme in the k1k2w formulation
 Also measures steps per second of k1k2w SBDF4 at N = 256.
 
 What "stable" means (:func:`is_stable`): the run reaches its end with finite values and a
-bounded, smooth result that a run accepts -- its frames keep the model's invariants (the
-guards of ``filvtk run``: above all, the curve rebuilt from its curvatures closes), the curve
-stays inside the ball that held the initial curve (the maximum principle of motion by
-curvature), 0 < L <= L(0), and the top third of the Fourier spectrum of X is below
-TAIL_LIMIT of its largest mode.  Without the guards a k1k2w run to t = 1 counted as stable at
-8 steps, with a curve that missed closing by 1.9.  The smoothness test matters: an explicit
-run above its limit does not always overflow, its high modes can saturate into a rough curve
-of the wrong length.
+bounded, smooth result -- inside the ball that held the initial curve (the maximum principle
+of motion by curvature), 0 < L <= L(0), and the top third of the Fourier spectrum of X below
+TAIL_LIMIT of its largest mode.  The smoothness test matters: an explicit run above its limit
+does not always overflow, its high modes can saturate into a rough curve of the wrong length.
+Stable is not accurate: ``guarded=True`` asks, besides, that the frames keep the invariants
+``filvtk run`` checks (:mod:`filvtk.guards`; above all, that the curve rebuilt from its
+curvatures closes), which gives the largest dt a run accepts ("dt_run" in :func:`dt_table`):
+a k1k2w run to t = 1 is stable at 8 steps, with a curve that misses closing by 1.9, which a
+run stops with exit 3.
 The explicit method is measured to t = 0.5 (all N) and t = 1.0 (N <= 256): by t = 1 its
 clustered grid no longer resolves the curve at N = 128 whatever dt (theory 3.3).  The largest
 stable dt is bracketed geometrically and bisected on the number of steps to 5 %
@@ -79,13 +80,14 @@ def _extent(frame) -> tuple[np.ndarray, float, float]:
     return c, float(np.sqrt(((X - c) ** 2).sum(axis=1)).max()), frame.diagnostics["length"][0]
 
 
-def outcome(method: str, n: int, steps: int, end: float) -> str:
+def outcome(method: str, n: int, steps: int, end: float, guarded: bool = False) -> str:
     """How a run to ``end`` with ``steps`` steps goes: "stable" (reached ``end`` bounded and
-    smooth, its invariants held), "unstable" (UnstableRun), "ended" (the extinction guard
-    stopped it early: dt too large for the shrinking curve), "unresolved" (the last frame
-    breaks an invariant the run checks, :mod:`filvtk.guards`, e.g. the curve rebuilt from its
-    curvatures no longer closes: ``filvtk run`` stops it with exit 3), "unbounded" (outside
-    the initial ball, or L grew) or "rough" (spectral tail above TAIL_LIMIT).
+    smooth; with ``guarded`` its invariants held too), "unstable" (UnstableRun), "ended" (the
+    extinction guard stopped it early: dt too large for the shrinking curve), "unresolved"
+    (``guarded``: the last frame breaks an invariant the run checks, :mod:`filvtk.guards`,
+    e.g. the curve rebuilt from its curvatures no longer closes: ``filvtk run`` stops it with
+    exit 3), "unbounded" (outside the initial ball, or L grew) or "rough" (spectral tail above
+    TAIL_LIMIT).
 
     The explicit method's own resolution guard runs at TAIL_LIMIT (it stops a growing run
     early).  Bounded is the maximum principle of motion by curvature: the curve stays in the
@@ -96,7 +98,8 @@ def outcome(method: str, n: int, steps: int, end: float) -> str:
     center, radius, length = _extent(start)
     with np.errstate(all="ignore"):
         try:
-            guard.check(start)
+            if guarded:
+                guard.check(start)
             sim.advance(sim.total_steps)
         except UnstableRun:
             return "unstable"
@@ -107,7 +110,8 @@ def outcome(method: str, n: int, steps: int, end: float) -> str:
         if not np.all(np.isfinite(X)):
             return "unstable"
         try:
-            guard.check(frame)
+            if guarded:
+                guard.check(frame)
         except UnstableRun:
             return "unresolved"
     inside = np.sqrt(((X - center) ** 2).sum(axis=1)).max() <= radius * (1 + 1e-6)
@@ -116,14 +120,16 @@ def outcome(method: str, n: int, steps: int, end: float) -> str:
     return "stable" if spectral_tail(X) < TAIL_LIMIT else "rough"
 
 
-def is_stable(method: str, n: int, steps: int, end: float) -> bool:
+def is_stable(method: str, n: int, steps: int, end: float, guarded: bool = False) -> bool:
     """True when :func:`outcome` is "stable"."""
-    return outcome(method, n, steps, end) == "stable"
+    return outcome(method, n, steps, end, guarded) == "stable"
 
 
 def largest_stable_dt(method: str, n: int, end: float, guess_steps: int,
-                      max_steps: int, min_steps: int = 1) -> tuple[float, str]:
-    """(the largest stable dt = end / steps to 5 %, what limits it).
+                      max_steps: int, min_steps: int = 1, guarded: bool = False
+                      ) -> tuple[float, str]:
+    """(the largest stable dt = end / steps to 5 %, what limits it; ``guarded``: the largest
+    that a run accepts, :func:`outcome`).
 
     The limit is the :func:`outcome` just above dt_max ("unstable", "ended", ...), or
     "lower bound" when even ``min_steps`` steps are stable; dt_max is NaN when no run up to
@@ -132,11 +138,11 @@ def largest_stable_dt(method: str, n: int, end: float, guess_steps: int,
     runs usually stop early, so the cost is a few stable runs at about the limit.
     """
     steps = max(min_steps, int(guess_steps))
-    first = outcome(method, n, steps, end)
+    first = outcome(method, n, steps, end, guarded)
     if first == "stable":
         why = "lower bound"
         while steps // 2 >= min_steps:
-            why = outcome(method, n, steps // 2, end)
+            why = outcome(method, n, steps // 2, end, guarded)
             if why != "stable":
                 break
             steps //= 2
@@ -148,14 +154,14 @@ def largest_stable_dt(method: str, n: int, end: float, guess_steps: int,
         while True:
             if 2 * steps > max_steps:
                 return float("nan"), why                 # not stable at any dt tried
-            result = outcome(method, n, 2 * steps, end)
+            result = outcome(method, n, 2 * steps, end, guarded)
             if result == "stable":
                 break
             steps, why = 2 * steps, result
         lo, hi = steps, 2 * steps
     while hi - lo > max(1, lo // 20):                    # 5 % resolution in dt
         mid = min(max(int(math.sqrt(lo * hi)), lo + 1), hi - 1)
-        result = outcome(method, n, mid, end)
+        result = outcome(method, n, mid, end, guarded)
         if result == "stable":
             hi = mid
         else:
@@ -176,8 +182,10 @@ def search_start(method: str, n: int, end: float) -> tuple[int, int, int]:
 
 
 def dt_table(ns, log=print, quick: bool = False) -> dict:
-    """{(method, end): [{"N", "dt_max", "seconds"}]} for every entry of :data:`RUNS`
-    (``quick``: without the explicit method to t = 1, the slowest entry)."""
+    """{(method, end): [{"N", "dt_max", "limited_by", "seconds"}]} for every entry of
+    :data:`RUNS` (``quick``: without the explicit method to t = 1, the slowest entry); the
+    implicit methods' rows also hold "dt_run" and "run_limited_by", the largest dt a run
+    accepts (``guarded``; the explicit method's limit is its instability either way)."""
     table = {}
     for method, end, n_max in RUNS:
         if quick and (method, end) == ("cartesian", 1.0):
@@ -185,11 +193,17 @@ def dt_table(ns, log=print, quick: bool = False) -> dict:
         rows = []
         for n in (n for n in ns if n <= n_max):
             t0 = time.perf_counter()
-            dt, why = largest_stable_dt(method, n, end, *search_start(method, n, end))
-            rows.append({"N": n, "dt_max": dt, "limited_by": why,
-                         "seconds": time.perf_counter() - t0})
-        log(f"  dt_max {method} to t = {end}: "
-            + ", ".join(f"N={r['N']}: {r['dt_max']:.3g} ({r['limited_by']})" for r in rows))
+            start = search_start(method, n, end)
+            dt, why = largest_stable_dt(method, n, end, *start)
+            row = {"N": n, "dt_max": dt, "limited_by": why}
+            if ALL_METHODS[method]["formulation"] != "cartesian":
+                row["dt_run"], row["run_limited_by"] = largest_stable_dt(method, n, end, *start,
+                                                                         guarded=True)
+            rows.append({**row, "seconds": time.perf_counter() - t0})
+        log(f"  dt_max {method} to t = {end}: " + ", ".join(
+            f"N={r['N']}: {r['dt_max']:.3g} ({r['limited_by']})"
+            + (f", run {r['dt_run']:.3g} ({r['run_limited_by']})" if "dt_run" in r else "")
+            for r in rows))
         table[(method, end)] = rows
     return table
 
@@ -272,6 +286,10 @@ def plot(table: dict, path: Path) -> Path:
                   and r.get("limited_by") in ("ended", "lower bound")]
         if hollow:
             ax.plot(*zip(*hollow, strict=True), "o", ms=9, mfc="none", color=color)
+        run = [(r["N"], r["dt_run"]) for r in rows if np.isfinite(r.get("dt_run", np.nan))]
+        if method == "k1k2w" and end == 1.0 and run:
+            ax.loglog(*zip(*run, strict=True), "D:", color=color, lw=1.2,
+                      label=f"{label}, to t = {end}: the largest dt filvtk run accepts")
     ax.loglog(THESIS_TABLE["N"], THESIS_TABLE["explicit"], "x:", color="C0",
               label="thesis Table 2.4, explicit")
     ax.loglog(THESIS_TABLE["N"], THESIS_TABLE["k1k2w"], "x:", color="C1",
@@ -296,10 +314,14 @@ def printable(table: dict) -> dict:
 
 def from_printable(data: dict) -> dict:
     """The inverse of :func:`printable` (for a table read back from stability.json; null
-    dt_max read as NaN)."""
+    dt_max and dt_run read as NaN)."""
+    def number(x):
+        return float("nan") if x is None else x
+
     table = {}
     for key, rows in data.items():
         method, _, end = key.rpartition(" to t=")
         table[(method, float(end))] = [
-            {**r, "dt_max": float("nan") if r["dt_max"] is None else r["dt_max"]} for r in rows]
+            {**r, "dt_max": number(r["dt_max"]),
+             **({"dt_run": number(r["dt_run"])} if "dt_run" in r else {})} for r in rows]
     return table
