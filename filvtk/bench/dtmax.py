@@ -109,11 +109,11 @@ def outcome(method: str, n: int, steps: int, end: float, guarded: bool = False) 
         X = frame.filaments[0]["X"]
         if not np.all(np.isfinite(X)):
             return "unstable"
-        try:
-            if guarded:
+        if guarded:
+            try:
                 guard.check(frame)
-        except UnstableRun:
-            return "unresolved"
+            except UnstableRun:
+                return "unresolved"
     inside = np.sqrt(((X - center) ** 2).sum(axis=1)).max() <= radius * (1 + 1e-6)
     if not (inside and 0.0 < frame.diagnostics["length"][0] <= length * (1 + 1e-9)):
         return "unbounded"
