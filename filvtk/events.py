@@ -304,8 +304,11 @@ class EventStream(Callback):
     Lines: ``{"event": "start", "step", "total", "time", "end", ...}``; ``{"event":
     "progress", "step", "total", "time", "end", "steps_per_second", "eta", "dt"}`` at most every
     ``interval`` seconds (and always the one at ``step == total``); ``{"event": "frame",
-    "time", "step"}`` per frame; ``{"event": "end", "status", "exit_code", "message", ...}``
-    last, written by :meth:`end` (the command line, which knows its exit code).  Numbers that
+    "time", "step"}`` per frame; ``{"event": "output", "written", "sent", "finished"}`` while
+    :func:`filvtk.run` waits for its writer after the last step (at most every ``interval``
+    seconds, and always the ``finished`` one); ``{"event": "end", "status", "exit_code",
+    "message", ...}`` last, written by :meth:`end` (the command line, which knows its exit
+    code).  Numbers that
     are not finite are written as null.  A reader that goes away does not stop the run: the
     stream then writes nothing more (and a stream that cannot be written, a full disk say,
     says so once on stderr).
@@ -366,6 +369,13 @@ class EventStream(Callback):
 
     def on_frame(self, frame) -> None:
         self.emit("frame", time=frame.time, step=frame.step)
+
+    def on_output(self, written: int, sent: int, finished: bool) -> None:
+        now = time.monotonic()
+        if now < self._next and not finished:
+            return
+        self._next = now + self.interval
+        self.emit("output", written=written, sent=sent, finished=finished)
 
     def end(self, status: str, exit_code: int, message: str = "", **fields) -> None:
         """The last line: how the command ended."""

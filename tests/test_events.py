@@ -11,6 +11,7 @@ import re
 import signal
 import subprocess
 import sys
+import threading
 import time
 
 import h5py
@@ -282,6 +283,29 @@ def test_event_stream_lines(tmp_path):
     assert stream.stream is None
 
 
+def test_event_stream_says_how_the_writing_after_the_last_step_goes(tmp_path):
+    """"output" lines while run waits for its writer: thinned to the interval, the finished
+    one always written; the dashboard's job shows them as its status line."""
+    from filvtk.app.jobs import Job
+
+    path = tmp_path / "events.jsonl"
+    stream = EventStream.open(str(path), interval=3600.0)
+    stream.on_output(1, 5, False)
+    stream.on_output(3, 5, False)                  # within the interval: not written
+    stream.on_output(5, 5, True)
+    stream.stream.close()
+    lines = [json.loads(line) for line in path.read_text().splitlines()]
+    assert lines == [{"event": "output", "written": 1, "sent": 5, "finished": False},
+                     {"event": "output", "written": 5, "sent": 5, "finished": True}]
+    job = Job.__new__(Job)                          # the page's view of a child's lines
+    job.label, job.stopping, job._lock = "ring", False, threading.Lock()
+    job.last_progress = {"step": 10, "total": 10, "time": 1.0, "end": 1.0}
+    job.last_output = lines[0]
+    assert job.summary == "ring: writing frames 1 / 5"
+    job.last_output = lines[1]
+    assert job.summary == "ring: t = 1 / 1"
+
+
 # --------------------------------------------------------------------------- the command line
 CLI_SET = ["--set", "time.end=0.6", "--set", "grid.points=512", "--set", "output.every=0.05",
            "--set", "output.checkpoint_every=0.2"]
@@ -325,7 +349,8 @@ def test_cli_signal_stops_cleanly_and_resume_is_bitwise(tmp_path, signum):
     end = events[-1]
     assert end["event"] == "end" and end["status"] == "stopped" and end["exit_code"] == 130
     k = round(end["time"] / STOP_DT)
-    assert 150 <= k < 1920 and events[-2] == {"event": "frame", "time": end["time"], "step": k}
+    told = [e for e in events if e["event"] != "output"]    # the wait for the writer aside
+    assert 150 <= k < 1920 and told[-2] == {"event": "frame", "time": end["time"], "step": k}
     lines = [ln for ln in re.split(r"[\r\n]+", err) if ln.strip()]
     assert "Traceback" not in err and BAR.search(err), err      # the bar as before
     assert re.fullmatch(rf"filvtk: clover: stopped by {signum.name} at t = {end['time']:.6g} "

@@ -42,6 +42,7 @@ class Job:
         self._buffer = ""
         self._lock = threading.Lock()
         self.last_progress: dict = {}      # the child's latest progress line
+        self.last_output: dict = {}        # its latest output line (writing the frames left)
         self.frames = 0                    # frame lines received
         self.end: dict | None = None       # the child's end line, once it came
         self.stopping = False
@@ -78,6 +79,8 @@ class Job:
                 with self._lock:
                     if kind == "progress":
                         self.last_progress = event
+                    elif kind == "output":
+                        self.last_output = event
                     elif kind == "frame":
                         self.frames += 1
                     elif kind == "end":
@@ -132,11 +135,14 @@ class Job:
     @property
     def summary(self) -> str:
         """One line for the page while it runs: ``label: t = 1.2 / 12, 450 steps/s, 0:20 to
-        go`` (from its latest progress line), or ``label: stopping``."""
+        go`` (from its latest progress line), ``label: writing frames 3 / 11`` while the run
+        waits for its writer after the last step, or ``label: stopping``."""
         if self.stopping:
             return f"{self.label}: stopping"
         with self._lock:
-            p = dict(self.last_progress)
+            p, out = dict(self.last_progress), dict(self.last_output)
+        if out and not out.get("finished"):
+            return f"{self.label}: writing frames {out.get('written')} / {out.get('sent')}"
         if "time" not in p:
             return f"{self.label}: starting" if "total" not in p else \
                 f"{self.label}: {p.get('step', 0)} / {p['total']}"
