@@ -24,7 +24,7 @@ from functools import lru_cache
 import numpy as np
 
 from ._many_frames import ONE_FRAME, ManyFrames, full_phases
-from .spectral import Grid, irfft, rfft
+from .spectral import Grid, irfft, rfft, shift_multipliers
 
 __all__ = [
     "CurveFrame",
@@ -459,12 +459,8 @@ def _moment_phases(n: int, order: int) -> np.ndarray:
     if phases is None:
         if order not in _MOMENT_WEIGHTS:
             raise ValueError(f"Magnus order must be 4 or 6, got {order!r}")
-        kr = np.arange(n // 2 + 1, dtype=float)
-        h = TWO_PI / n
-        delta = _GAUSS_NODES[order][:, None] * h
-        shifts = np.exp(1j * kr * delta)          # f(alpha_j + c_i h) = irfft(f^ * shifts_i)
-        if n % 2 == 0:   # the interpolant's Nyquist mode is cos(n alpha / 2): it shifts as cos
-            shifts[:, -1] = np.cos(kr[-1] * delta[:, 0])
+        h = TWO_PI / n                            # f(alpha_j + c_i h) = irfft(f^ * shifts_i)
+        shifts = shift_multipliers(n, _GAUSS_NODES[order][:, None] * h)
         phases = _PHASES[(n, order)] = h * (_MOMENT_WEIGHTS[order] @ shifts)
     return phases
 

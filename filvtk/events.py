@@ -308,10 +308,9 @@ class EventStream(Callback):
     :func:`filvtk.run` waits for its writer after the last step (at most every ``interval``
     seconds, and always the ``finished`` one); ``{"event": "end", "status", "exit_code",
     "message", ...}`` last, written by :meth:`end` (the command line, which knows its exit
-    code).  Numbers that
-    are not finite are written as null.  A reader that goes away does not stop the run: the
-    stream then writes nothing more (and a stream that cannot be written, a full disk say,
-    says so once on stderr).
+    code).  Numbers that are not finite are written as null.  A reader that goes away does
+    not stop the run: the stream then writes nothing more (and a stream that cannot be
+    written, a full disk say, says so once on stderr).
 
     Parameters
     ----------

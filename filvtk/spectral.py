@@ -18,7 +18,7 @@ import sys
 import numpy as np
 
 __all__ = ["Grid", "fft", "ifft", "rfft", "irfft", "backend", "planned", "PlanOwner", "AXIS_0",
-           "AXIS_1", "AXIS_2"]
+           "AXIS_1", "AXIS_2", "shift_multipliers"]
 
 #: the ``axes`` argument of rocket-fft's low-level transforms in the compiled kernels
 #: (:class:`filvtk.jit.Native`): along a 1-D array, or the last axis of a 2-D or 3-D one
@@ -163,6 +163,18 @@ class PlanOwner:
         for name, value in vars(self).items():
             setattr(new, name, fresh[name] if name in fresh else copy.deepcopy(value, memo))
         return new
+
+
+def shift_multipliers(n: int, delta: np.ndarray) -> np.ndarray:
+    """The real-FFT multipliers (..., n // 2 + 1) that take a real f on the n-point grid to
+    its trigonometric interpolant at alpha_j + delta: f(alpha + delta) = irfft(rfft(f) * m),
+    one row per row of ``delta`` (shape (..., 1)).  For even n the interpolant's Nyquist mode
+    is cos(n alpha / 2): it shifts as a cosine (its sine part is zero on the grid)."""
+    kr = np.arange(n // 2 + 1, dtype=float)
+    shifts = np.exp(1j * kr * delta)
+    if n % 2 == 0:
+        shifts[..., -1] = np.cos(kr[-1] * delta[..., 0])
+    return shifts
 
 
 def fft(x: np.ndarray) -> np.ndarray:

@@ -26,7 +26,7 @@ import numpy as np
 
 from ..curve import TWO_PI, resample_equal_arclength
 from ..scene import load_scene, scene_from_dict
-from ..spectral import Grid, ifft
+from ..spectral import Grid, ifft, shift_multipliers
 from .common import Run
 
 EXAMPLES = Path(__file__).resolve().parents[2] / "examples"
@@ -116,14 +116,11 @@ def _slid_distance(X: np.ndarray, Y: np.ndarray) -> float:
 
     n = Y.shape[0]
     h = TWO_PI / n
-    coef = np.fft.fft(Y, axis=0)
-    k = np.fft.fftfreq(n, 1.0 / n)
+    coef = np.fft.rfft(Y, axis=0)
 
     def slid(d: float) -> np.ndarray:
-        phase = np.exp(1j * k * d)
-        if n % 2 == 0:
-            phase[n // 2] = np.cos(0.5 * n * d)          # the real Nyquist mode, shifted
-        return np.fft.ifft(coef * phase[:, None], axis=0).real
+        return np.fft.irfft(coef * shift_multipliers(n, np.array([[d]]))[0][:, None], n,
+                            axis=0)
 
     d0 = h * int(np.argmin(((Y - X[0]) ** 2).sum(axis=1)))
     best = minimize_scalar(lambda d: float(((X - slid(d)) ** 2).sum()), method="bounded",

@@ -299,7 +299,7 @@ class CurvatureFlow(Model):
         wt = equal_arclength_w(self.grid, rho, length)
         wt -= wt.mean()                                  # mean zero, as in explicit()
         fil = filament_fields(self.grid, length, psi, omega, frame0, x0, q, wt)
-        tw = float(invariants.total_twist(np.broadcast_to(omega, psi.shape), length))
+        tw = invariants.total_twist(np.broadcast_to(omega, psi.shape), length)
         geometry = Deferred(("writhe", "link"), _writhe_and_link, fil["X"], tw)
         diag = {"length": [float(length)], "total_twist": tw, "writhe": geometry,
                 "link": geometry,
