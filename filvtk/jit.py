@@ -199,6 +199,36 @@ class Kernel:
             _import_rocket_fft()
             for name, kernel in self.calls.items():
                 self.fn.__globals__[name] = kernel.get()
-            self._compiled = numba.njit(cache=True, nogil=True, error_model="numpy",
-                                        fastmath=self.fastmath or False)(self.fn)
+            compiled = numba.njit(nogil=True, error_model="numpy",
+                                  fastmath=self.fastmath or False)(self.fn)
+            compiled._cache = _loading_cache()(compiled.py_func)
+            self._compiled = compiled
         return self._compiled
+
+
+_LoadingCache = None                   # the class, made on first use (it subclasses numba's)
+
+
+def _loading_cache():
+    """numba's on-disk cache of compiled functions (``FunctionCache``, what ``cache=True``
+    gives), loading without numba's registries of implementations.
+
+    numba's own cache refreshes its target's registries before each load
+    (``BaseContext.refresh``: the import and installation of every Python and numpy
+    implementation numba has, 0.08 - 0.15 s of every compiled run's start, once per
+    process), which only compiling needs; loading compiled code needs only numba's runtime
+    (NRT), initialized here.  On a miss numba compiles next, and its compiler refreshes the
+    registries itself."""
+    global _LoadingCache
+    if _LoadingCache is None:
+        from numba.core.caching import FunctionCache
+        from numba.core.runtime import rtsys
+
+        class LoadingCache(FunctionCache):
+            def load_overload(self, sig, target_context):
+                rtsys.initialize(target_context)
+                with self._guard_against_spurious_io_errors():
+                    return self._load_overload(sig, target_context)
+
+        _LoadingCache = LoadingCache
+    return _LoadingCache

@@ -231,6 +231,34 @@ def test_a_run_that_compiles_the_kernels_says_so_once(tmp_path):
 
 
 @needs_numba
+def test_kernels_load_from_the_cache_without_numbas_registries(tmp_path):
+    """Loading a compiled kernel from the cache needs numba's runtime, not its registries of
+    implementations (whose refresh is 0.1 s of a compiled run's start): a run whose kernels
+    come from the cache leaves them uninstalled and steps bitwise as the run that compiled."""
+    code = ("import hashlib, sys\n"
+            "import filvtk\n"
+            "from numba.core import base\n"
+            "from numba.core.registry import cpu_target\n"
+            "sim = filvtk.Simulation(filvtk.load_scene(sys.argv[1]), progress=False)\n"
+            "sim.advance(20)\n"
+            "X = sim.frame().filaments[0]['X']\n"
+            "print(base.builtin_registry in cpu_target.target_context._registries,\n"
+            "      hashlib.sha256(X.tobytes()).hexdigest())\n")
+
+    def run() -> list[str]:
+        proc = subprocess.run([sys.executable, "-c", code,
+                               str(ROOT / "examples" / "thesis_curve.toml")],
+                              env=dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path)),
+                              capture_output=True, text=True, timeout=600)
+        assert proc.returncode == 0, proc.stderr
+        return proc.stdout.split()
+
+    compiled, loaded = run(), run()
+    assert compiled[0] == "True" and loaded[0] == "False"
+    assert loaded[1] == compiled[1]
+
+
+@needs_numba
 def test_the_low_level_transforms_are_numpys_bitwise_in_batches_of_any_rows():
     """jit.C2C, R2C and C2R (rocket-fft's low-level interface, which the rod's kernels call)
     give numpy's np.fft results bitwise, a row the same bits in a batch of 1, 3 or 4 rows (the
