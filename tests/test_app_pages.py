@@ -190,6 +190,36 @@ def test_camera_reset_brings_the_picture_back(page, site):
     assert np.abs(back - start).mean() < 0.2 * np.abs(turned - start).mean()
 
 
+def test_the_picture_follows_a_new_frame_at_once(page, site):
+    """VTK encodes the pictures in a thread and sends the last one done: the push of a new
+    frame sends the frame before it, and trame-vtk sent the new one 0.5 s after the last push,
+    so that a followed run's picture, pushed every 0.5 s, stayed a frame behind its time text.
+    Now the new frame's picture follows its text within 0.3 s (the best of three seeks; at
+    trame-vtk's own pace it came 0.45 - 0.55 s after)."""
+    open_folder(page, "circle_b")
+    page.click("#tab-view")
+    thumb = page.locator("#time-slider .v-slider-thumb")
+    lags = []
+    for _ in range(3):
+        thumb.focus()
+        page.keyboard.press("Home")
+        ab.wait_text(page, "#time-text", "^frame 1 /")
+        ab.settle(page, 1.5)
+        first = ab.picture(page, "#view", site["base"] / "follow_first.png")
+        thumb.focus()
+        page.keyboard.press("End")
+        ab.wait_text(page, "#time-text", "^frame 6 / 6")
+        seen, pictures = ab.time.monotonic(), []
+        while ab.time.monotonic() - seen < 1.2:               # (the time it was taken by)
+            now = ab.picture(page, "#view", site["base"] / "follow_now.png")
+            pictures.append((ab.time.monotonic() - seen, now))
+        last = pictures[-1][1]
+        moved = np.abs(last - first).mean()
+        assert moved > 0.5                                   # the circle shrank
+        lags.append(next(t for t, p in pictures if np.abs(p - first).mean() > 0.5 * moved))
+    assert min(lags) < 0.3, lags
+
+
 def download(page, item: str, tmp_path):
     page.click("#download-menu")
     with page.expect_download() as d:

@@ -52,7 +52,7 @@ def create_server(data: str | os.PathLike = "out", quick: bool = False, name: st
     folder = DataDir(data)
     server = get_server(name, client_type="vue3")
     dash = Dashboard(server, folder, quick=quick)
-    from .ui import build_ui
+    from .ui import build_ui, prompt_pictures
 
     build_ui(server, dash)
     routes = bind_routes(folder)
@@ -62,6 +62,7 @@ def create_server(data: str | os.PathLike = "out", quick: bool = False, name: st
         routes(wslink_server)
 
     server.controller.on_server_bind.add(bind)
+    server.controller.on_server_ready.add(lambda **_: prompt_pictures(server))
     server.controller.on_server_ready.add(lambda **_: dash.start_polling())
     server.controller.on_server_exited.add(lambda **_: dash.shutdown())
     return server, dash

@@ -30,6 +30,23 @@ CSS = """
 """
 
 
+#: seconds after a pushed picture that VTK was still encoding (it encodes in a thread and sends
+#: the last picture done) before the finished one follows; trame-vtk waits 0.5 s from the last
+#: push, so with a push every poll a followed run's picture stayed a frame behind its time
+STALE_PICTURE_SECONDS = 0.05
+
+
+def prompt_pictures(server) -> None:
+    """Send each picture as soon as it is encoded (:data:`STALE_PICTURE_SECONDS`), once the
+    server's protocol exists (``on_server_ready``)."""
+    from trame_vtk.modules.vtk.protocols import vtkWebPublishImageDelivery
+
+    protocol = server.protocol
+    for link in protocol.getLinkProtocols() if protocol is not None else ():
+        if isinstance(link, vtkWebPublishImageDelivery):
+            link.delta_stale_time_before_render = STALE_PICTURE_SECONDS
+
+
 def remote_view(view, element_id: str, height: str = VIEW_HEIGHT):
     """A server-rendered view of ``view``'s plotter (trackball interaction), in a div of id
     ``element_id`` and CSS height ``height``; the view pushes its pictures through it."""
