@@ -81,6 +81,17 @@ def _import_rocket_fft() -> None:
             pass
 
 
+def _import_numba() -> None:
+    """Import numba without two modules it imports only to check a version and to read a
+    file that is not there: scipy (numba checks its version: 15 ms) and yaml (numba reads
+    ``.numba_config.yaml`` of the working directory with it: 15 ms), unless either is imported
+    already or the file is there.  Both import as usual afterwards."""
+    if "numba" in sys.modules:
+        return
+    with _hidden("scipy"), _hidden("yaml", not os.path.isfile(".numba_config.yaml")):
+        import numba  # noqa: F401
+
+
 def _import_numba_arraymath() -> None:
     """Import numba's numpy functions without scipy.linalg, unless it is imported already:
     ``numba.np.arraymath`` imports it (0.13 s of every compiled run's start) only to choose
@@ -93,11 +104,11 @@ def _import_numba_arraymath() -> None:
 
 class _hidden:
     """``with _hidden(name):`` imports of the module ``name`` raise ImportError in the block,
-    unless it is imported already (then nothing changes)."""
+    unless it is imported already (then nothing changes, as with ``hide=False``)."""
 
-    def __init__(self, name: str):
+    def __init__(self, name: str, hide: bool = True):
         self.name, self.modules = name, sys.modules
-        self.hide = name not in sys.modules
+        self.hide = hide and name not in sys.modules
 
     def __enter__(self):
         if self.hide:
@@ -125,6 +136,7 @@ def compile_notice(show: bool = True, stream=None):
     if not show or _noticed or not enabled():
         yield
         return
+    _import_numba()
     from numba.core import event
 
     class Notice(event.Listener):
@@ -193,6 +205,7 @@ class Kernel:
         if not enabled():
             return None
         if self._compiled is None:
+            _import_numba()
             import numba
 
             _import_numba_arraymath()
