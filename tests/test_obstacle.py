@@ -128,3 +128,64 @@ def test_an_obstacle_table_is_resolved_with_its_kind_keys_only():
     sphere, plane = sc.data["effects"]["obstacle"]
     assert {"center", "radius"} <= set(sphere) and not {"point", "normal"} & set(sphere)
     assert plane["normal"] == [0.0, 0.0, 1.0] and "radius" not in plane
+
+
+def test_the_schemes_explicit_decay_limits_are_the_known_ones():
+    """The largest lambda dt at which a scheme's explicit part keeps u' = -lambda u bounded:
+    sbdf1 2, sbdf2 4/3, sbdf3 20/21, sbdf4 32/45, cnab2 1 (root -1 of the characteristic
+    polynomial), rk4 2.7853 (R(-x) = 1); leapfrog grows at any step; a variable-step scheme
+    does not say."""
+    from filvtk.timesteppers import get_scheme
+
+    known = {"sbdf1": 2.0, "sbdf2": 4 / 3, "sbdf3": 20 / 21, "sbdf4": 32 / 45, "cnab2": 1.0,
+             "mcnab2": 1.0, "rk4": 2.785293563405282, "cnlf": 0.0}
+    for name, value in known.items():
+        assert get_scheme(name).explicit_decay_limit() == pytest.approx(value, rel=1e-8), name
+    assert get_scheme("vsbdf2").explicit_decay_limit() is None
+
+
+def test_a_wall_stiffer_than_the_step_holds_is_a_scene_error():
+    """The push is explicit: K dt / eta1 above half the scheme's limit threw the ring off the
+    wall or made it chatter, and the run ended "ok" (K = 3e4, dt = 1e-3, eta1 = 10: rate 3
+    against sbdf2's 4/3; the ring rested at z = 0.199 instead of d_c - f / K = 0.09997).  Now a
+    scene error naming the stiffness and what is allowed; half the limit (rate 0.6) comes to
+    rest at d_c - f / K, and time.dt = "auto" takes any stiffness."""
+    ring = {"shape": "circle", "radius": 1.0, "center": [0.0, 0.0, 0.05]}
+    base = {"model": "kirchhoff", "grid": {"points": 64},
+            "time": {"dt": 1e-3, "end": 0.1, "scheme": "sbdf2"}, "filament": [ring],
+            "physics": {"drag": {"translational": 10.0, "rotational": 10.0}},
+            "effects": {"body_force": {"force": [0.0, 0.0, -1.0]},
+                        "obstacle": [{"kind": "plane", "rod_radius": 0.1, "stiffness": 3e4}]},
+            "output": {"every": 0.05}}
+    with pytest.raises(SceneError) as err:
+        Simulation(scene_from_dict(base), progress=False)
+    assert err.value.key == "effects.obstacle[0].stiffness" and err.value.value == 3e4
+    assert "stiffness <= 6.67e+03" in str(err.value) and 'time.dt = "auto"' in str(err.value)
+    held = frames(scene_from_dict(base, overrides={"effects.obstacle.0.stiffness": 6000.0}))
+    np.testing.assert_allclose(held[-1].filaments[0]["X"][:, 2], 0.1 - 1.0 / 6000.0,
+                               atol=1e-6)
+    adaptive = scene_from_dict(base, overrides={"time.dt": "auto"})
+    np.testing.assert_allclose(frames(adaptive)[-1].filaments[0]["X"][:, 2],
+                               0.1 - 1.0 / 3e4, atol=1e-6)
+
+
+@pytest.mark.parametrize("dt", [1e-3, "auto"])
+def test_a_rod_through_a_small_sphere_between_two_checks_stops_the_run(dt):
+    """A ring pushed by f = 100 onto a bead of radius 0.03 that holds 2: it goes through.  The
+    run stopped only when a check (every 8 steps) found a node inside, and a node that went in
+    and out between two checks, or an adaptive step that jumped over the bead, ended "ok" with
+    the ring at z = -2 through it.  Now every evaluation counts, and so does the straight
+    path of each node from the last one (the adaptive run's first step already does it: the
+    scene error of a start that cannot be integrated)."""
+    ring = {"shape": "circle", "radius": 1.0}
+    bead = {"kind": "sphere", "center": [1.0, 0.0, -0.52], "radius": 0.03, "rod_radius": 0.01,
+            "stiffness": 200.0}
+    sc = scene_from_dict({
+        "model": "kirchhoff", "grid": {"points": 64},
+        "time": {"dt": dt, "end": 0.2, "scheme": "sbdf2"}, "filament": [ring],
+        "physics": {"drag": {"translational": 10.0, "rotational": 10.0}},
+        "effects": {"body_force": {"force": [0.0, 0.0, -100.0]}, "obstacle": [bead]},
+        "output": {"every": 0.1}})
+    with pytest.raises(UnstableRun if dt != "auto" else SceneError,
+                       match="passed .* through the surface"):
+        frames(sc)

@@ -14,14 +14,17 @@ the same at every N) and d_c = ``distance`` grid spacings of the rod (ds = L / N
 d = d_c - f_n / K.  Diagnostics (summed over the obstacles): ``obstacle_energy`` and the total
 force of the obstacles on the rods, ``obstacle_force_x``, ``_y``, ``_z`` (= sum_i g_i ds_i); the
 point array ``obstacle_force``.  :meth:`Obstacle.check` stops the run (exit 3) when a rod's
-centreline has passed the surface (d < 0).  Imports only numpy.
+centreline has passed the surface (d < 0) at an evaluation since the last check, or (a sphere)
+on the straight path of a node between two evaluations.  A fixed step must hold the explicit
+push: K dt / eta1 at most half the scheme's explicit limit (:meth:`Obstacle.build`, a scene
+error otherwise).  Imports only numpy.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from ..errors import UnstableRun
+from ..errors import SceneError, UnstableRun
 from ..parts import Contribution, Effect
 from ..schema import Key, positive
 
@@ -98,6 +101,39 @@ class Obstacle(Effect):
         if kind == "plane" and not np.any(params["normal"]):
             ctx.fail(f"{where}.normal", params["normal"], "must not be zero")
 
+    @classmethod
+    def build(cls, params, context) -> Obstacle:
+        """The obstacle; a SceneError when the time step cannot hold its push (below)."""
+        effect = cls(params, context)
+        effect._check_step(params, context.scene)
+        return effect
+
+    def _check_step(self, params, scene) -> None:
+        """The push is explicit: a point in range relaxes at the rate K / eta1, and a
+        fixed-step scheme holds that only for K dt / eta1 below the limit of its explicit part
+        (``Scheme.explicit_decay_limit``: 4/3 for sbdf2, 0.71 for sbdf4); beyond half that
+        limit a pressed rod is thrown off the surface or chatters on it, and the run would end
+        with a wrong answer.  A SceneError then, naming the stiffness."""
+        from ..timesteppers import get_scheme
+
+        if scene.adaptive:                     # the step is controlled by its error
+            return
+        limit = get_scheme(scene.scheme).explicit_decay_limit()
+        drag = float(scene.physics.drag.translational)
+        rate = self.stiffness * scene.dt / drag
+        if not limit or rate <= 0.5 * limit:
+            return
+        tables = scene.effects.get(self.name, ())
+        index = next((i for i, table in enumerate(tables) if table is params), 0)
+        held = 0.5 * limit * drag / scene.dt
+        raise SceneError(
+            f"with time.dt = {scene.dt:g} and physics.drag.translational = {drag:g} its push "
+            f"relaxes by stiffness * dt / drag = {rate:.3g} a step, more than {scene.scheme} "
+            f"holds explicitly ({0.5 * limit:.3g}, half its limit {limit:.3g}): a pressed rod "
+            f"would be thrown off or chatter; allowed: stiffness <= {held:.3g}, a time.dt "
+            f"{rate / (0.5 * limit):.3g} times smaller, or time.dt = \"auto\"", scene.path,
+            f"effects.{self.name}[{index}].stiffness", self.stiffness)
+
     def __init__(self, params, context):
         super().__init__(params, context)
         self.kind, self.stiffness = params.kind, float(params.stiffness)
@@ -111,6 +147,7 @@ class Obstacle(Effect):
         self.rod_radius = params.get("rod_radius")
         self.distance = float(params.distance)
         self.closest = np.inf
+        self._previous = None                  # a sphere: the points of the last evaluation
 
     def _range(self, lengths: np.ndarray) -> np.ndarray:
         """d_c per rod: ``distance`` grid spacings, or ``rod_radius``."""
@@ -133,13 +170,37 @@ class Obstacle(Effect):
         gap = np.maximum(reach[:, None] - d, 0.0)
         ds = lengths / X.shape[1]
         force = (self.stiffness * gap)[..., None] * n if gap.any() else None
-        self.closest = float(d.min())
+        self.closest = min(self.closest, float(d.min()), self._swept(X))
         return ObstacleResult(force, gap, self.stiffness, ds, reach)
 
+    def _swept(self, X: np.ndarray) -> float:
+        """A sphere: the least signed distance of the straight paths of the points from the
+        last evaluation to this one (a step that carries a point through a small sphere, in
+        and out again, or over it whole, as a large adaptive step can); inf for a plane, which
+        a point cannot cross without ending on its wrong side."""
+        if self.kind != "sphere":
+            return np.inf
+        before, self._previous = self._previous, X.copy()
+        if before is None or before.shape != X.shape:
+            return np.inf
+        r0, v = before - self.center, X - before
+        vv = np.einsum("...c,...c->...", v, v)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            s = np.clip(-np.einsum("...c,...c->...", r0, v) / vv, 0.0, 1.0)
+        r = r0 + np.where(vv > 0.0, s, 0.0)[..., None] * v
+        return float(np.sqrt(np.einsum("...c,...c->...", r, r)).min()) - self.radius
+
+    def load_state(self, state: dict) -> None:
+        """A state of another time: the path from the last evaluation is no path."""
+        self._previous, self.closest = None, np.inf
+
     def check(self, t: float, contribution) -> None:
-        """A rod's centreline on the wrong side of the surface: the push did not hold it."""
-        if self.closest < 0.0:
+        """A rod's centreline on the wrong side of the surface at any evaluation since the last
+        check (a rod that went in and out between two checks, through a small sphere, too):
+        the push did not hold it."""
+        closest, self.closest = self.closest, np.inf
+        if closest < 0.0:
             raise UnstableRun(t, f"obstacle ({self.kind})", f"a rod's centreline passed "
-                              f"{-self.closest:.3g} through the surface", "raise its stiffness "
+                              f"{-closest:.3g} through the surface", "raise its stiffness "
                               "(the push holds a pressing force up to stiffness * range per "
                               "unit length) or reduce time.dt")

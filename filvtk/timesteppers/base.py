@@ -121,6 +121,13 @@ class Scheme(ABC):
         probes the pieces between them."""
 
 
+    def explicit_decay_limit(self) -> float | None:
+        """The largest lambda dt at which the explicit part keeps a decay u' = -lambda u
+        bounded (an explicit stiff force: :func:`~filvtk.timesteppers.stability.decay_limit`);
+        0 when it grows at any step (leapfrog), None when not known (default)."""
+        return None
+
+
 #: every registered scheme by name
 SCHEMES: dict[str, Scheme] = {}
 

@@ -15,7 +15,12 @@ import numpy as np
 
 from .base import Scheme, register
 from .fused import COMBINE, IMEX_DIVIDE, IMEX_RHS, IMEX_SOLVE
-from .stability import multistep_amplification, multistep_crossings
+from .stability import (
+    decay_limit,
+    multistep_amplification,
+    multistep_crossings,
+    multistep_decay_growth,
+)
 from .startup import RadauStart
 from .stepper import Stepper, _readonly
 
@@ -177,6 +182,7 @@ class MultistepStepper(Stepper):
                          self._g[p]), (self._u[q], self._f[q], self._g[q]), self.scheme.name)
 
 
+
 @dataclass(frozen=True)
 class IMEXScheme(Scheme):
     """IMEX linear multistep scheme with s steps (ARW 1995 notation).
@@ -226,6 +232,9 @@ class IMEXScheme(Scheme):
     def imaginary_axis_crossings(self) -> list[float]:
         """|y| where the boundary locus rho/sigma(e^{i theta}) crosses the imaginary axis."""
         return multistep_crossings(self.a, self.c)
+
+    def explicit_decay_limit(self) -> float:
+        return decay_limit(lambda x: multistep_decay_growth(self.a, self.b, x), self.name)
 
 
 _ARW = "Ascher, Ruuth & Wetton, SIAM J. Numer. Anal. 32 (1995) 797"

@@ -13,7 +13,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from .base import Scheme, register
-from .stability import runge_kutta_amplification, runge_kutta_crossings
+from .stability import (
+    decay_limit,
+    runge_kutta_amplification,
+    runge_kutta_crossings,
+    runge_kutta_decay_growth,
+)
 from .stepper import Stepper, _aligned_zeros, _readonly
 
 __all__ = ["RungeKuttaScheme", "RungeKuttaStepper"]
@@ -52,6 +57,7 @@ class RungeKuttaStepper(Stepper):
         self._f[0][...] = prob.explicit(t1, self._u_ro[0])
         np.multiply(prob.symbol(t1, self._u_ro[0]), u, out=self._g[0])
         self.nsteps += 1
+
 
 
 @dataclass(frozen=True)
@@ -95,6 +101,9 @@ class RungeKuttaScheme(Scheme):
     def imaginary_axis_crossings(self) -> list[float]:
         """y where |R(i y)| crosses 1 (scanned on 1e-3 <= y <= 1e3)."""
         return runge_kutta_crossings(self.a, self.b)
+
+    def explicit_decay_limit(self) -> float:
+        return decay_limit(lambda x: runge_kutta_decay_growth(self.a, self.b, x), self.name)
 
 
 register(RungeKuttaScheme(

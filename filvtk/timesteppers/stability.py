@@ -15,7 +15,8 @@ import numpy as np
 from .base import Scheme, get_scheme
 
 __all__ = ["imaginary_axis_unstable_band", "multistep_amplification", "multistep_crossings",
-           "runge_kutta_amplification", "runge_kutta_crossings"]
+           "runge_kutta_amplification", "runge_kutta_crossings", "decay_limit",
+           "multistep_decay_growth", "runge_kutta_decay_growth"]
 
 
 def imaginary_axis_unstable_band(scheme: str | Scheme) -> tuple[float, float] | None:
@@ -109,3 +110,39 @@ def _refine_sign_changes(grid, values, func, to_y, scale) -> list[float]:
         if abs(func(root)) < 1e-8 * (1.0 + scale(root)):     # a zero, not a pole
             out.append(float(to_y(root)))
     return out
+
+
+# --- the explicit part on the negative real axis (an explicit decay u' = -lambda u) ---------
+_DECAY_LIMITS: dict[str, float] = {}          # decay_limit by scheme name
+
+
+def decay_limit(growth: Callable[[float], float], name: str | None = None) -> float:
+    """The largest x = lambda dt such that ``growth(x')`` (the largest growth factor per step
+    of u' = -lambda u taken explicitly) stays <= 1 for every 0 < x' <= x; 0 when it grows at
+    once (leapfrog), found on 1e-4 <= x <= 100 and refined by bisection (to 1e-12 of x);
+    kept by the scheme's ``name`` when given."""
+    if name in _DECAY_LIMITS:
+        return _DECAY_LIMITS[name]
+    xs = np.geomspace(1e-4, 1e2, 121)
+    bad = next((i for i, x in enumerate(xs) if growth(x) > 1.0 + 1e-9), None)
+    lo = xs[-1] if bad is None else xs[bad - 1] if bad > 0 else 0.0
+    if bad:
+        hi = xs[bad]
+        for _ in range(40):
+            mid = 0.5 * (lo + hi)
+            lo, hi = (mid, hi) if growth(mid) <= 1.0 + 1e-9 else (lo, mid)
+    if name is not None:
+        _DECAY_LIMITS[name] = float(lo)
+    return float(lo)
+
+
+def multistep_decay_growth(a: Sequence[float], b: Sequence[float], x: float) -> float:
+    """Largest root modulus of sum_j (a_j + x b_j) z^{s-j} (the explicit part at f = -x u/dt)."""
+    return float(np.max(np.abs(np.roots(np.array(a) + x * np.array(b)))))
+
+
+def runge_kutta_decay_growth(a: Sequence[Sequence[float]], b: Sequence[float],
+                             x: float) -> float:
+    """|R(-x)|, R the stability function of the tableau."""
+    a, b = np.array(a, dtype=float), np.array(b, dtype=float)
+    return float(abs(1.0 - x * b @ np.linalg.solve(np.eye(len(b)) + x * a, np.ones(len(b)))))
