@@ -189,3 +189,25 @@ def test_a_rod_through_a_small_sphere_between_two_checks_stops_the_run(dt):
     with pytest.raises(UnstableRun if dt != "auto" else SceneError,
                        match="passed .* through the surface"):
         frames(sc)
+
+
+@pytest.mark.parametrize("kind, key, value", [
+    ("sphere", "radius", 1e20), ("sphere", "center", [0.0, 0.0, -1e20]),
+    ("plane", "point", [0.0, 0.0, 1e18])])
+def test_an_obstacle_too_large_to_resolve_its_distances_is_a_scene_error(kind, key, value):
+    """|X - c| - R of a sphere of radius 1e20 is rounding (2e4): it pushed a ring 0.3 away
+    from it up with 126 per unit length, exit 0.  Sizes whose rounding exceeds 1 % of the
+    range are refused, naming the key; a sphere of 1e12 still acts as the plane it is there."""
+    ring = {"shape": "circle", "radius": 1.0, "center": [0.0, 0.0, 0.3]}
+    big = {"kind": kind, "rod_radius": 0.1, "stiffness": 200.0,
+           **({"radius": 1e20, "center": [0.0, 0.0, -1e20]} if kind == "sphere" else {}),
+           key: value}
+    if key == "center":
+        big["radius"] = 1.0
+    with pytest.raises(SceneError) as err:
+        Simulation(scene(ring, [big], [0.0, 0.0, -1.0]), progress=False)
+    assert err.value.key == f"effects.obstacle[0].{key}" and "resolved to" in str(err.value)
+    plane = {"kind": "sphere", "center": [0.0, 0.0, -1e12], "radius": 1e12, "rod_radius": 0.1,
+             "stiffness": 200.0}
+    out = frames(scene(ring, [plane], [0.0, 0.0, -1.0], end=2.0, every=1.0))
+    np.testing.assert_allclose(out[-1].filaments[0]["X"][:, 2], 0.1 - 1.0 / 200.0, atol=2e-3)

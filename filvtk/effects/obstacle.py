@@ -106,7 +106,35 @@ class Obstacle(Effect):
         """The obstacle; a SceneError when the time step cannot hold its push (below)."""
         effect = cls(params, context)
         effect._check_step(params, context.scene)
+        effect._check_scale(params, context)
         return effect
+
+    def _key(self, params, scene, key: str) -> str:
+        """The scene key ``effects.obstacle[i].key`` of this obstacle's table ``params``."""
+        tables = scene.effects.get(self.name, ())
+        index = next((i for i, table in enumerate(tables) if table is params), 0)
+        return f"effects.{self.name}[{index}].{key}"
+
+    def _check_scale(self, params, context) -> None:
+        """The distances to the surface are differences of numbers of the obstacle's size
+        (|X - centre| - radius, X . n - offset), resolved to that size times 2^-52: beyond 1 %
+        of the push's range they are rounding, and a sphere of radius 1e20 pushed a rod that
+        was nowhere near it.  A SceneError then, naming the key."""
+        reach = float(self._range(np.array([c.length for c in context.curves])).min())
+        if self.kind == "plane":
+            key, size = "point", float(np.abs(params.point).max())
+        else:
+            centre = float(np.abs(self.center).max())
+            key, size = ("radius", self.radius) if self.radius >= centre else ("center", centre)
+        if size * 2.0**-52 > 1e-2 * reach:
+            most = f"{1e-2 * reach * 2.0**52:.3g}"
+            allowed = f"a point within {most} of the origin" if self.kind == "plane" else \
+                f"a radius and centre within {most} (a sphere that large is a plane near the rod)"
+            raise SceneError(
+                f"the distances to the obstacle are resolved to {size * 2.0**-52:.2g}, more "
+                f"than 1 % of its range {reach:.3g}; allowed: {allowed}",
+                context.scene.path, self._key(params, context.scene, key),
+                getattr(params, key))
 
     def _check_step(self, params, scene) -> None:
         """The push is explicit: a point in range relaxes at the rate K / eta1, and a
@@ -123,8 +151,6 @@ class Obstacle(Effect):
         rate = self.stiffness * scene.dt / drag
         if not limit or rate <= 0.5 * limit:
             return
-        tables = scene.effects.get(self.name, ())
-        index = next((i for i, table in enumerate(tables) if table is params), 0)
         held = 0.5 * limit * drag / scene.dt
         raise SceneError(
             f"with time.dt = {scene.dt:g} and physics.drag.translational = {drag:g} its push "
@@ -132,7 +158,7 @@ class Obstacle(Effect):
             f"holds explicitly ({0.5 * limit:.3g}, half its limit {limit:.3g}): a pressed rod "
             f"would be thrown off or chatter; allowed: stiffness <= {held:.3g}, a time.dt "
             f"{rate / (0.5 * limit):.3g} times smaller, or time.dt = \"auto\"", scene.path,
-            f"effects.{self.name}[{index}].stiffness", self.stiffness)
+            self._key(params, scene, "stiffness"), self.stiffness)
 
     def __init__(self, params, context):
         super().__init__(params, context)
