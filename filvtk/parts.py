@@ -64,16 +64,45 @@ class Registry:
     def __init__(self, kind: str, package: str, group: str):
         self.kind, self.package, self.group = kind, package, group
         self._entries: dict[str, Entry] | None = None
+        self._broken: dict[str, str] = {}
 
     @property
     def entries(self) -> dict[str, Entry]:
-        """name -> :class:`Entry` (the built-ins, then the entry points' parts, loaded now)."""
+        """name -> :class:`Entry` (the built-ins, then the entry points' parts, loaded now;
+        one that does not import or whose class :meth:`add` would refuse is left out, and
+        :meth:`broken` says why)."""
         if self._entries is None:
             self._entries = dict(importlib.import_module(self.package).BUILTIN)
             for ep in _installed_entry_points().select(group=self.group):
-                if ep.name not in self._entries:
-                    self._put(ep.load(), ep.name)
+                if ep.name in self._entries:
+                    continue
+                try:
+                    cls = ep.load()
+                except Exception as err:                   # the plugin's own code failed
+                    self._broken[ep.name] = f"cannot be imported ({ep.value}: " \
+                                            f"{type(err).__name__}: {err})"
+                    continue
+                problem = self._problem(cls)
+                if problem:
+                    self._broken[ep.name] = f"is refused ({ep.value}: {problem})"
+                else:
+                    self._put(cls, ep.name)
         return self._entries
+
+    def broken(self, name: str) -> str | None:
+        """Why the installed entry point ``name`` is not a part (None: it is, or none is)."""
+        return self._broken.get(name) if self.entries is not None else None
+
+    def _problem(self, cls: type) -> str | None:
+        """What :meth:`add` refuses ``cls`` for (None: nothing)."""
+        base = Effect if self.kind == "effect" else Model
+        if not (isinstance(cls, type) and issubclass(cls, base)):
+            return f"a registered {self.kind} must be a subclass of " \
+                   f"filvtk.parts.{base.__name__}, got {cls!r}"
+        if not isinstance(getattr(cls, "name", None), str) or not cls.name:
+            return f"{cls.__name__} needs a class attribute `name` (its scene name)"
+        problem = _declaration_problem(cls, self.kind)
+        return f"{self.kind} {cls.__name__} ({cls.name!r}): {problem}" if problem else None
 
     def _put(self, cls: type, name: str) -> type:
         self._entries[name] = Entry(cls, tuple(getattr(cls, "models", ())),
@@ -82,15 +111,9 @@ class Registry:
 
     def add(self, cls: type) -> type:
         """Register ``cls`` under ``cls.name`` (replacing a part of that name)."""
-        base = Effect if self.kind == "effect" else Model
-        if not (isinstance(cls, type) and issubclass(cls, base)):
-            raise TypeError(f"a registered {self.kind} must be a subclass of "
-                            f"filvtk.parts.{base.__name__}, got {cls!r}")
-        if not isinstance(getattr(cls, "name", None), str) or not cls.name:
-            raise TypeError(f"{cls.__name__} needs a class attribute `name` (its scene name)")
-        problem = _declaration_problem(cls, self.kind)
+        problem = self._problem(cls)
         if problem:
-            raise TypeError(f"{self.kind} {cls.__name__} ({cls.name!r}): {problem}")
+            raise TypeError(problem)
         self.entries.pop(cls.name, None)                # built-ins loaded first
         return self._put(cls, cls.name)
 

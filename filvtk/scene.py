@@ -203,6 +203,8 @@ def _check_multiple(ctx: Ctx, name: str, value: float, unit_name: str, unit: flo
 
 def _model_class(raw: dict, ctx: Ctx):
     name = raw.get("model", COMMON["model"].default)
+    if isinstance(name, str) and MODELS.broken(name):
+        ctx.fail("model", name, f"the installed plugin model {MODELS.broken(name)}")
     if not isinstance(name, str) or name not in MODELS:
         names = MODELS.names()
         hint = did_you_mean(name, names) if isinstance(name, str) else ""
@@ -318,6 +320,8 @@ def _effects(model: str, raw: object, ctx: Ctx) -> tuple[dict, dict]:
                 data[key] = _effect_table(ecls, value, where, ctx)
                 if data[key]["enabled"]:
                     enabled[key] = Params(data[key])
+        elif EFFECTS.broken(key):
+            ctx.fail(where, value, f"the installed plugin effect {EFFECTS.broken(key)}")
         else:
             owners = [m for m in MODELS.names() if key in accepted_effects(m)
                       or key in selectors(m)]

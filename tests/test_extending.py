@@ -61,15 +61,40 @@ formats = ["h5"]
 '''
 
 
-def _install(tmp_path):
-    """A package 'userplug' with an entry point in the group filvtk.effects, on the path."""
+BROKEN = '''
+import numpy as np
+from filvtk.parts import Contribution, Effect
+from filvtk.schema import Key
+
+
+class Velocity(Effect):                  # a velocity for a model that sums forces
+    name = "user_velocity"
+    models = ("kirchhoff",)
+    contributes = "velocity"
+
+    def contribute(self, t, geometry):
+        return Contribution(np.ones(geometry.X.shape))
+
+
+class BadKeys(Effect):                   # keys that are not Keys
+    name = "user_badkeys"
+    models = ("kirchhoff",)
+    keys = {"a": 3}
+'''
+
+
+def _install(tmp_path, extra: str = ""):
+    """A package 'userplug' with an entry point in the group filvtk.effects (and the lines
+    ``extra`` of that group), on the path."""
     site = tmp_path / "site"
     (site / "userplug-1.0.dist-info").mkdir(parents=True)
     (site / "userplug.py").write_text(PLUGIN)
+    (site / "userbroken.py").write_text(BROKEN)
+    (site / "usernoimport.py").write_text("raise ImportError('numpy too old for usernoimport')")
     (site / "userplug-1.0.dist-info" / "METADATA").write_text(
         "Metadata-Version: 2.1\nName: userplug\nVersion: 1.0\n")
     (site / "userplug-1.0.dist-info" / "entry_points.txt").write_text(
-        "[filvtk.effects]\nuser_gravity = userplug:Gravity\n")
+        "[filvtk.effects]\nuser_gravity = userplug:Gravity\n" + extra)
     env = dict(os.environ)
     env["PYTHONPATH"] = os.pathsep.join([str(site), env.get("PYTHONPATH", str(ROOT))])
     return env
@@ -110,3 +135,33 @@ def test_without_the_entry_point_the_effect_is_unknown(tmp_path):
     err = _filvtk(dict(os.environ), "validate", scene, cwd=tmp_path)
     assert err.returncode == 2
     assert "effects.user_gravity" in err.stderr and "unknown effect" in err.stderr
+
+
+def test_a_broken_or_refused_entry_point_is_one_line_where_it_is_used(tmp_path):
+    """An installed plugin that does not import stopped every command with its traceback,
+    scenes that do not use it too; one whose class register_effect refuses (a velocity for a
+    model that sums forces, keys that are not Keys) ran "ok" with its velocity summed as a
+    force, or broke `filvtk keys`.  Now such an entry point is left out: the other parts, the
+    key reference and other scenes work, and a scene naming it is one line saying why."""
+    env = _install(tmp_path, "user_velocity = userbroken:Velocity\n"
+                   "user_badkeys = userbroken:BadKeys\nuser_noimport = usernoimport:Thing\n")
+    scene = tmp_path / "heavy.toml"
+    scene.write_text(SCENE)
+    ok = _filvtk(env, "validate", scene, cwd=tmp_path)
+    assert ok.returncode == 0, ok.stderr
+    keys = _filvtk(env, "keys", cwd=tmp_path)
+    assert keys.returncode == 0 and "effects.user_gravity.g" in keys.stdout, keys.stderr
+    assert "user_badkeys" not in keys.stdout
+    says = {"user_velocity": "the installed plugin effect is refused (userbroken:Velocity: "
+                             "effect Velocity ('user_velocity'): contributes 'velocity' to "
+                             "model 'kirchhoff', which sums 'force')",
+            "user_badkeys": "is refused (userbroken:BadKeys: effect BadKeys ('user_badkeys'): "
+                            "`keys.a` must be a filvtk.schema.Key",
+            "user_noimport": "cannot be imported (usernoimport:Thing: ImportError: numpy too "
+                             "old for usernoimport)"}
+    for name, said in says.items():
+        scene.write_text(SCENE.replace("[effects.user_gravity]", f"[effects.{name}]")
+                         .replace("g = 3.0", ""))
+        err = _filvtk(env, "validate", scene, cwd=tmp_path)
+        assert err.returncode == 2 and "Traceback" not in err.stderr, err.stderr
+        assert len(err.stderr.strip().splitlines()) == 1 and said in err.stderr, err.stderr
