@@ -36,12 +36,20 @@ _API = {
 __all__ = [*_API, "__version__"]
 
 
+#: modules the API's documentation names as ``filvtk.MODULE.name`` (docs/interface.md)
+_MODULES = ("scene",)
+
+
 def __getattr__(name):
     if name in _API:
         import importlib
 
         module, attr = _API[name]
         return getattr(importlib.import_module(module), attr)
+    if name in _MODULES:
+        import importlib
+
+        return importlib.import_module(f"filvtk.{name}")
     raise AttributeError(f"module 'filvtk' has no attribute {name!r}")
 
 

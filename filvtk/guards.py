@@ -23,7 +23,8 @@ The rules (``tolerance`` as each says; docs/stability.md, "Guards", gives the va
 - ``at_least``: value >= limit (1 - tolerance);
 - ``conserved``: |value - value at the first frame| <= tolerance, or, with ``modulo``, the
   change is within tolerance of a multiple of ``modulo`` (Lk through strand passages: 2);
-- ``non_increasing``: value <= its least value so far + tolerance |first value|.
+- ``non_increasing``: value <= its least value so far + tolerance |first value| (the first
+  value of the invariant's ``scale`` column when it names one).
 
 A per-filament diagnostic (a list) is checked filament by filament (its csv columns
 ``NAME_0``, ``NAME_1``, ...).  A value that is not a number (NaN) breaks every rule.
@@ -79,6 +80,9 @@ class Invariant:
     modulo : ``conserved`` up to multiples of this
     when : a function of the model: the invariant holds only when it returns True (e.g. with
         contact); None: always
+    scale : ``non_increasing``: the quantity whose first value's magnitude the tolerance is
+        relative to, for a quantity whose zero is arbitrary (the energy, whose body-force
+        potential grows with the distance from the origin: its elastic part); None: its own
     """
 
     quantity: str
@@ -89,6 +93,7 @@ class Invariant:
     limit: float | Callable | None = None
     modulo: float | None = None
     when: Callable | None = None
+    scale: str | None = None
 
     def __post_init__(self):
         if self.rule not in RULES:
@@ -140,7 +145,8 @@ LINK_THROUGH_CROSSINGS = Invariant(
     advice=UNRESOLVED)
 ENERGY_DISSIPATES = Invariant(
     "energy", "non_increasing", tolerance=ENERGY_TOLERANCE, when=conservative,
-    meaning="the overdamped rod only dissipates energy", advice=STEP_TOO_LARGE)
+    meaning="the overdamped rod only dissipates energy", advice=STEP_TOO_LARGE,
+    scale="elastic_energy")
 BENDING_BOUND = Invariant(
     "elastic_energy", "at_least", tolerance=BENDING_TOLERANCE,
     limit=lambda rod: 2.0 * math.pi**2 * rod.A / rod.length,
@@ -180,6 +186,7 @@ class Guard:
 
     def __init__(self, checks: Iterable[_Check] = ()):
         self.checks = {c.invariant.quantity: c for c in checks}
+        self.scales = {c.invariant.scale for c in self.checks.values()} - {None}
         self.first: dict[str, float] = {}         # column -> value at the first frame
         self.least: dict[str, float] = {}         # column -> least value so far
 
@@ -206,20 +213,23 @@ class Guard:
 
     def _name(self, column: str) -> str:
         base, _, k = column.rpartition("_")
-        return base if k.isdigit() and base in self.checks else column
+        return base if k.isdigit() and (base in self.checks or base in self.scales) else column
 
     def _update(self, values) -> None:
         for name, col, v in values:
             if name in self.checks:
                 self.first.setdefault(col, v)
                 self.least[col] = min(self.least.get(col, v), v)
+            elif name in self.scales:
+                self.first.setdefault(col, v)
 
     def check(self, frame) -> None:
         """Raise UnstableRun when a numeric diagnostic of ``frame`` breaks an invariant (the
         first one, in the model's order); otherwise take the frame's values into account."""
         if not self.checks:
             return
-        values = [(n, c, v) for n, c, v in _columns(frame.diagnostics) if n in self.checks]
+        values = [(n, c, v) for n, c, v in _columns(frame.diagnostics)
+                  if n in self.checks or n in self.scales]
         for name, check in self.checks.items():
             for col, v in ((c, v) for n, c, v in values if n == name):
                 broken = self._broken(check, col, v)
@@ -250,7 +260,9 @@ class Guard:
                     f"than {inv.tolerance:g}")
         least = self.least.get(col, v)
         rise = v - least
-        if rise <= inv.tolerance * max(abs(first), 1e-300):
+        scale = abs(first) if inv.scale is None else abs(self.first.get(inv.scale, first))
+        if rise <= inv.tolerance * max(scale, 1e-300):
             return None
+        of = "" if inv.scale is None else f"the first {inv.scale} "
         return (f"{col} = {v:.6g} rose by {rise:.3g} above its least value {least:.6g} "
-                f"(more than {inv.tolerance:g} of {abs(first):.4g})")
+                f"(more than {inv.tolerance:g} of {of}{scale:.4g})")

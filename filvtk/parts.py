@@ -179,6 +179,10 @@ def _declaration_problem(cls: type, kind: str) -> str | None:
         if cls.selector is not None and not (isinstance(cls.selector, str)
                                              and _NAME.fullmatch(cls.selector)):
             return f"`selector` must be None or a key name, not {cls.selector!r}"
+        if isinstance(cls.order, bool) or not isinstance(cls.order, (int, float)):
+            return f"`order` must be a number (its place in the sum), not {cls.order!r}"
+        if isinstance(cls.keys, Mapping) and "enabled" in cls.keys:
+            return "`keys` must not declare `enabled`: every effect's table has it (a bool)"
         return None if cls.selector else _schema_problem(cls.keys, "keys")
     fil = cls.filaments
     if not (isinstance(fil, tuple) and len(fil) == 2 and isinstance(fil[0], int) and fil[0] >= 1

@@ -309,7 +309,7 @@ def _effects(model: str, raw: object, ctx: Ctx) -> tuple[dict, dict]:
             if ecls.many:
                 items = [value] if isinstance(value, dict) else value
                 if not isinstance(items, list) or not items:
-                    ctx.fail(where, Shown.wrap(value), f"must be a list of tables: "
+                    ctx.fail(where, Shown.wrap(value), f"must be a non-empty list of tables: "
                              f"[[effects.{key}]] ...")
                 data[key] = [_effect_table(ecls, v, f"{where}[{i}]", ctx)
                              for i, v in enumerate(items)]

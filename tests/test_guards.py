@@ -185,3 +185,23 @@ def test_the_models_declare_their_invariants():
     assert loose.guard.checks["link"].invariant.modulo == 2.0      # strands may pass
     flow = Simulation(load_scene(EXAMPLES / "thesis_curve.toml"), progress=False)
     assert list(flow.guard.checks) == ["closure_error", "length", "link"]
+
+
+def test_the_energy_guard_does_not_move_with_the_scene():
+    """The energy's body-force potential -f . oint X ds grows with the distance from the
+    origin: the same rise of 0.05 was a stop at the origin and passed 1e6 above it (1e-6 of
+    an energy of 6e7).  The rise is now measured against the first elastic energy, which does
+    not move with the scene."""
+    from filvtk.guards import ENERGY_DISSIPATES
+
+    for offset in (0.0, 6.283e7):
+        guard = _guard(ENERGY_DISSIPATES)
+        guard.check(_frame(0.0, energy=9.47 + offset, elastic_energy=3.2))
+        guard.check(_frame(0.1, energy=9.40 + offset, elastic_energy=3.19))
+        guard.check(_frame(0.2, energy=9.40 + 3e-6 + offset, elastic_energy=3.19))   # 1e-6
+        with pytest.raises(UnstableRun, match="of the first elastic_energy 3.2"):
+            guard.check(_frame(0.3, energy=9.45 + offset, elastic_energy=3.19))
+    resumed = _guard(ENERGY_DISSIPATES)                    # the scale from the csv rows too
+    resumed.restore([{"time": 0.0, "energy": 9.47 + 6.283e7, "elastic_energy": 3.2}])
+    with pytest.raises(UnstableRun, match="elastic_energy 3.2"):
+        resumed.check(_frame(0.3, energy=9.52 + 6.283e7, elastic_energy=3.19))

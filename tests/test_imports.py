@@ -299,3 +299,13 @@ def test_dir_of_the_package_lists_the_lazy_public_names_without_importing_them()
 
     assert set(filvtk.__all__) <= set(names) and "__version__" in names
     assert not imported
+
+
+def test_the_documented_module_path_of_scene_from_dict_works_after_import_filvtk():
+    """docs/interface.md names ``filvtk.scene.scene_from_dict``: after ``import filvtk`` alone
+    that was an AttributeError (the submodule was an attribute only once imported)."""
+    code = ("import filvtk; s = filvtk.scene.scene_from_dict({'model': 'curvature_flow', "
+            "'filament': [{'shape': 'circle'}]}); print(s.model)")
+    out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True,
+                         text=True, check=True).stdout
+    assert out.strip() == "curvature_flow"

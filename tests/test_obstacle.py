@@ -211,3 +211,17 @@ def test_an_obstacle_too_large_to_resolve_its_distances_is_a_scene_error(kind, k
              "stiffness": 200.0}
     out = frames(scene(ring, [plane], [0.0, 0.0, -1.0], end=2.0, every=1.0))
     np.testing.assert_allclose(out[-1].filaments[0]["X"][:, 2], 0.1 - 1.0 / 200.0, atol=2e-3)
+
+
+@pytest.mark.parametrize("normal", [[0.0, 0.0, 1e-200], [1e-170, 1e-170, 0.0]])
+def test_a_normal_whose_length_is_out_of_range_is_refused(normal):
+    """[0, 0, 1e-200] is not zero but its length underflows: the normalised normal was NaN and
+    the run said the initial state fails (energy = nan) or "reduce time.dt"."""
+    ring = {"shape": "circle", "radius": 1.0, "center": [0.0, 0.0, 0.3]}
+    with pytest.raises(SceneError, match=r"effects.obstacle\[0\].normal = .*must not be zero"):
+        scene(ring, [{"kind": "plane", "normal": normal, "rod_radius": 0.1}], [0, 0, -1.0])
+
+
+def test_an_empty_list_of_obstacles_is_said_to_be_empty():
+    with pytest.raises(SceneError, match="must be a non-empty list of tables"):
+        scene({"shape": "circle"}, [], [0.0, 0.0, -1.0])

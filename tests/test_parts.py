@@ -201,12 +201,17 @@ def _effect(**attrs) -> type:
     ({"contributes": {"vortex": "velocity"}}, "maps each of its models ('kirchhoff',)"),
     ({"keys": ["force"]}, "`keys` must be a dict of filvtk.schema.Key, not list"),
     ({"keys": {"force": 1.0}}, "`keys.force` must be a filvtk.schema.Key"),
+    ({"order": "first"}, "`order` must be a number (its place in the sum), not 'first'"),
+    ({"keys": {"enabled": None}}, "`keys` must not declare `enabled`"),
 ])
 def test_register_effect_names_a_mistake_in_its_declarations(attrs, words):
     """Each was accepted and then failed deep inside a run, silently summed a velocity as a
     force, or could never be used from a scene."""
     from filvtk.parts import register_effect
+    from filvtk.schema import Key
 
+    if attrs.get("keys") == {"enabled": None}:
+        attrs = {"keys": {"enabled": Key(1.0, "a float")}}
     with pytest.raises(TypeError, match=re.escape(words)):
         register_effect(_effect(**attrs))
     assert "test_bad" not in EFFECTS
@@ -260,5 +265,43 @@ def test_an_effects_wrong_contribution_is_named_and_its_bug_is_not_the_scenes(va
         if words:
             assert str(err.value).startswith("effect 'test_bad': contribute() must return a "
                                              "filvtk.parts.Contribution")
+    finally:
+        EFFECTS.entries.pop("test_bad", None)
+
+
+@pytest.mark.parametrize("bug, words", [
+    ("later", "whose value is ndarray float64 (64, 3)"),
+    ("array X", "effect 'test_bad' writes 'X', which the model writes itself"),
+    ("column length", "effect 'test_bad' writes 'length', which the model writes itself"),
+])
+def test_an_effects_later_contribution_and_its_names_are_checked(bug, words):
+    """A contribution of the wrong shape after a first right one was a numba TypingError deep
+    in the rod's kernels; a point array named X was added to the rod's positions (the
+    centreline written shifted, exit 0) and a column named length a TypeError of lists.  Each
+    is now a TypeError naming the effect."""
+    from filvtk.parts import Contribution, register_effect
+
+    class Result(Contribution):
+        def arrays(self):
+            return {"X": np.full((1, 64, 3), 5.0)} if bug == "array X" else {}
+
+        def diagnostics(self):
+            return {"length": 1.0} if bug == "column length" else {}
+
+    calls = []
+
+    def contribute(self, t, geometry):
+        calls.append(t)
+        shape = geometry.X.shape
+        return Result(np.zeros(shape[1:] if bug == "later" and len(calls) > 3 else shape))
+
+    register_effect(_effect(contribute=contribute))
+    try:
+        scene = scene_from_dict({
+            "model": "kirchhoff", "grid": {"points": 64}, "time": {"dt": 1e-3, "end": 0.02},
+            "output": {"every": 0.01}, "filament": [{"shape": "circle"}],
+            "effects": {"test_bad": {}}})
+        with pytest.raises(TypeError, match=re.escape(words)):
+            list(Simulation(scene, progress=False).frames())
     finally:
         EFFECTS.entries.pop("test_bad", None)

@@ -98,8 +98,10 @@ class Obstacle(Effect):
                              f"(kind is {kind!r})")
                 if other == kind:
                     params.setdefault(key, default)
-        if kind == "plane" and not np.any(params["normal"]):
-            ctx.fail(f"{where}.normal", params["normal"], "must not be zero")
+        length = np.linalg.norm(params["normal"]) if kind == "plane" else 1.0
+        if not (np.isfinite(length) and length > 0.0):        # 1e-200: its length underflows
+            ctx.fail(f"{where}.normal", params["normal"], "must not be zero (nor so small or so "
+                     "large that its length is out of floating-point range)")
 
     @classmethod
     def build(cls, params, context) -> Obstacle:

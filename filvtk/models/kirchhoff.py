@@ -30,7 +30,7 @@ import numpy as np
 from .. import guards, invariants
 from ..errors import UnstableRun
 from ..frame import Deferred
-from ..parts import Geometry, Model, checked
+from ..parts import Geometry, Model, check_contribution, checked
 from ..schema import Key, positive
 from ..twist import PROFILES
 from .base import Layout, check_finite
@@ -196,6 +196,9 @@ class KirchhoffRod(Model):
         for part in parts:
             if part.value is not None:
                 force = part.value if force is None else force + part.value
+        if force is not None and force.shape != geometry.X.shape:   # checked() saw the first
+            for effect, part in zip(self.effects, parts, strict=True):
+                check_contribution(effect, part, geometry.X.shape)
         return force
 
     # --- output and guards ---------------------------------------------------------------------
@@ -217,11 +220,18 @@ class KirchhoffRod(Model):
         diag = {"length": [float(rod.length) for rod in self.rods], "energy": elastic,
                 "elastic_energy": elastic, "dissipation": dissipation}
         energy = elastic
-        for part in rates[0].contributions or ():
-            for name, a in part.arrays().items():
+        own = set(fils[0]) | set(diag)
+        for effect, part in zip(self.effects, rates[0].contributions or (), strict=False):
+            arrays, values = part.arrays(), part.diagnostics()
+            taken = sorted(own.intersection([*arrays, *values]))
+            if taken:
+                raise TypeError(f"effect {effect.name!r} writes {', '.join(map(repr, taken))}, "
+                                "which the model writes itself: give its point arrays and "
+                                "diagnostics names of their own")
+            for name, a in arrays.items():
                 for k, fil in enumerate(fils):
                     fil[name] = fil[name] + a[k] if name in fil else a[k]
-            for name, value in part.diagnostics().items():
+            for name, value in values.items():
                 diag[name] = diag[name] + value if name in diag else value
             if part.energy is not None:
                 energy = energy + part.energy
