@@ -91,7 +91,8 @@ class Registry:
 
     def broken(self, name: str) -> str | None:
         """Why the installed entry point ``name`` is not a part (None: it is, or none is)."""
-        return self._broken.get(name) if self.entries is not None else None
+        _ = self.entries                                  # the entry points, read once
+        return self._broken.get(name)
 
     def _problem(self, cls: type) -> str | None:
         """What :meth:`add` refuses ``cls`` for (None: nothing)."""

@@ -233,6 +233,14 @@ def test_register_model_names_a_mistake_in_its_declarations(attrs, words):
     assert "test_m0" not in MODELS
 
 
+def _with_test_bad(end: float):
+    """A ring with the registered effect ``test_bad``, N = 64, dt = 1e-3, to ``end``."""
+    return scene_from_dict({
+        "model": "kirchhoff", "grid": {"points": 64}, "time": {"dt": 1e-3, "end": end},
+        "output": {"every": 0.01}, "filament": [{"shape": "circle"}],
+        "effects": {"test_bad": {}}})
+
+
 @pytest.mark.parametrize("value, words", [
     ("array", "not a ndarray"), ("none", "not a NoneType"),
     ("flat", "whose value is ndarray float64 (3,)"),
@@ -255,10 +263,7 @@ def test_an_effects_wrong_contribution_is_named_and_its_bug_is_not_the_scenes(va
 
     register_effect(_effect(contribute=contribute))
     try:
-        scene = scene_from_dict({
-            "model": "kirchhoff", "grid": {"points": 64}, "time": {"dt": 1e-3, "end": 0.01},
-            "output": {"every": 0.01}, "filament": [{"shape": "circle"}],
-            "effects": {"test_bad": {}}})
+        scene = _with_test_bad(0.01)
         error = ZeroDivisionError if words is None else TypeError
         with pytest.raises(error, match=re.escape(words or "division by zero")) as err:
             Simulation(scene, progress=False)
@@ -297,10 +302,7 @@ def test_an_effects_later_contribution_and_its_names_are_checked(bug, words):
 
     register_effect(_effect(contribute=contribute))
     try:
-        scene = scene_from_dict({
-            "model": "kirchhoff", "grid": {"points": 64}, "time": {"dt": 1e-3, "end": 0.02},
-            "output": {"every": 0.01}, "filament": [{"shape": "circle"}],
-            "effects": {"test_bad": {}}})
+        scene = _with_test_bad(0.02)
         with pytest.raises(TypeError, match=re.escape(words)):
             list(Simulation(scene, progress=False).frames())
     finally:

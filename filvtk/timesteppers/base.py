@@ -120,7 +120,6 @@ class Scheme(ABC):
         imaginary axis); :func:`~filvtk.timesteppers.stability.imaginary_axis_unstable_band`
         probes the pieces between them."""
 
-
     def explicit_decay_limit(self) -> float | None:
         """The largest lambda dt at which the explicit part keeps a decay u' = -lambda u
         bounded (an explicit stiff force: :func:`~filvtk.timesteppers.stability.decay_limit`);

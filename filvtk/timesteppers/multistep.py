@@ -182,7 +182,6 @@ class MultistepStepper(Stepper):
                          self._g[p]), (self._u[q], self._f[q], self._g[q]), self.scheme.name)
 
 
-
 @dataclass(frozen=True)
 class IMEXScheme(Scheme):
     """IMEX linear multistep scheme with s steps (ARW 1995 notation).

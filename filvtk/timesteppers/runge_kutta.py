@@ -59,7 +59,6 @@ class RungeKuttaStepper(Stepper):
         self.nsteps += 1
 
 
-
 @dataclass(frozen=True)
 class RungeKuttaScheme(Scheme):
     """Explicit Runge-Kutta scheme (Butcher tableau a, b, c) applied to the whole f + sigma u.
