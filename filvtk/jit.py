@@ -18,7 +18,7 @@ imported only when a kernel is first used, and every kernel is compiled once per
 then loaded from numba's on-disk cache (``__pycache__`` beside the module, or
 ``NUMBA_CACHE_DIR``).  A value of ``FILVTK_JIT`` it does not allow is a
 :class:`~filvtk.errors.SceneError` where the first model is built (exit 2).  This module
-imports only the standard library (and :mod:`filvtk.errors`).
+imports only the standard library (and :mod:`filvtk.errors`, :mod:`filvtk.events`).
 """
 
 from __future__ import annotations
@@ -82,13 +82,12 @@ def _import_rocket_fft() -> None:
 
 
 def _import_numba() -> None:
-    """Import numba without two modules it imports only to check a version and to read a
-    file that is not there: scipy (numba checks its version: 15 ms) and yaml (numba reads
-    ``.numba_config.yaml`` of the working directory with it: 15 ms), unless either is imported
-    already or the file is there.  Both import as usual afterwards."""
+    """Import numba without scipy, which it imports only to check its version (15 ms of
+    every compiled run's start), unless scipy is imported already; it imports as usual
+    afterwards."""
     if "numba" in sys.modules:
         return
-    with _hidden("scipy"), _hidden("yaml", not os.path.isfile(".numba_config.yaml")):
+    with _hidden("scipy"):
         import numba  # noqa: F401
 
 
@@ -104,11 +103,14 @@ def _import_numba_arraymath() -> None:
 
 class _hidden:
     """``with _hidden(name):`` imports of the module ``name`` raise ImportError in the block,
-    unless it is imported already (then nothing changes, as with ``hide=False``)."""
+    unless it is imported already or another thread runs (which might import it meanwhile:
+    a Dask worker's); then nothing changes."""
 
-    def __init__(self, name: str, hide: bool = True):
+    def __init__(self, name: str):
+        from .events import other_threads
+
         self.name, self.modules = name, sys.modules
-        self.hide = hide and name not in sys.modules
+        self.hide = name not in sys.modules and not other_threads()
 
     def __enter__(self):
         if self.hide:
@@ -236,6 +238,10 @@ def _loading_cache():
     if _LoadingCache is None:
         from numba.core.caching import FunctionCache
         from numba.core.runtime import rtsys
+
+        if not all(hasattr(FunctionCache, a) for a in ("_load_overload",
+                                                       "_guard_against_spurious_io_errors")):
+            return FunctionCache                     # another numba: its own cache, as is
 
         class LoadingCache(FunctionCache):
             def load_overload(self, sig, target_context):

@@ -106,6 +106,7 @@ class Registry:
         return f"{self.kind} {cls.__name__} ({cls.name!r}): {problem}" if problem else None
 
     def _put(self, cls: type, name: str) -> type:
+        self._broken.pop(name, None)                     # registered by hand after all
         self._entries[name] = Entry(cls, tuple(getattr(cls, "models", ())),
                                     getattr(cls, "selector", None))
         return cls
@@ -451,6 +452,9 @@ class Effect:
     order: ClassVar[int] = 50
     point_arrays: ClassVar[tuple[str, ...]] = ()
     diagnostics: ClassVar[tuple[str, ...]] = ()
+    #: its :meth:`check` after every step (True: an obstacle a rod may pass between two
+    #: checks) instead of the model's blocks of steps
+    check_every_step: ClassVar[bool] = False
 
     def __init__(self, params: Mapping, context: EffectContext):
         self.params, self.context = params, context
@@ -471,7 +475,8 @@ class Effect:
         raise NotImplementedError(f"effect {self.name!r} does not define contribute()")
 
     def check(self, t: float, contribution: Contribution | None) -> None:
-        """Raise UnstableRun when the effect failed at time t (default: never)."""
+        """Raise UnstableRun when the effect failed at time t (default: never); called after
+        accepted steps, with the contribution at the last one."""
 
     def state_dict(self) -> dict[str, np.ndarray]:
         return {}

@@ -203,7 +203,7 @@ def _check_multiple(ctx: Ctx, name: str, value: float, unit_name: str, unit: flo
 
 def _model_class(raw: dict, ctx: Ctx):
     name = raw.get("model", COMMON["model"].default)
-    if isinstance(name, str) and MODELS.broken(name):
+    if isinstance(name, str) and name not in MODELS and MODELS.broken(name):
         ctx.fail("model", name, f"the installed plugin model {MODELS.broken(name)}")
     if not isinstance(name, str) or name not in MODELS:
         names = MODELS.names()

@@ -165,3 +165,28 @@ def test_a_broken_or_refused_entry_point_is_one_line_where_it_is_used(tmp_path):
         err = _filvtk(env, "validate", scene, cwd=tmp_path)
         assert err.returncode == 2 and "Traceback" not in err.stderr, err.stderr
         assert len(err.stderr.strip().splitlines()) == 1 and said in err.stderr, err.stderr
+
+
+SHADOW = """
+import filvtk
+from filvtk.models.kirchhoff import KirchhoffRod
+
+
+class MyRod(KirchhoffRod):
+    name = "user_rod"
+
+
+filvtk.register_model(MyRod)
+scene = filvtk.scene.scene_from_dict({"model": "user_rod", "filament": [{"shape": "circle"}]})
+print(scene.model)
+"""
+
+
+def test_a_part_registered_by_hand_takes_the_name_of_a_broken_entry_point(tmp_path):
+    """A model registered by hand under the name of a broken entry point was refused: the
+    scene said the installed plugin cannot be imported."""
+    env = _install(tmp_path, "\n[filvtk.models]\nuser_rod = usernoimport:Thing\n")
+    proc = subprocess.run([sys.executable, "-c", SHADOW], capture_output=True, text=True,
+                          env=env, cwd=tmp_path, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.strip() == "user_rod"

@@ -213,7 +213,7 @@ SCIPY_PROBE = """
 import json, sys
 from filvtk import Simulation, jit, load_scene
 
-SCIPY = ("scipy.spatial", "scipy.fft", "scipy.linalg", "scipy", "yaml")
+SCIPY = ("scipy.spatial", "scipy.fft", "scipy.linalg", "scipy")
 sim = Simulation(load_scene("examples/clover.toml", overrides={"time.end": 0.3}), progress=False)
 frames = list(sim.frames())
 assert sim.model.effects[0].rebuilds > 0                  # the neighbour search ran
@@ -229,13 +229,12 @@ print(json.dumps([jit.backend(), loaded, (dot - a @ b).tolist(),
 
 
 @pytest.mark.skipif(importlib.util.find_spec("numba") is None, reason="numba not installed")
-def test_a_compiled_clover_imports_no_scipy_or_yaml():
+def test_a_compiled_clover_imports_no_scipy():
     """With numba the contact's neighbour search is compiled, rocket-fft leaves scipy.fft alone
     and numba's numpy functions are imported without scipy.linalg: a clover run does not import
-    scipy.spatial (0.3-0.5 s), scipy.fft (0.25 s) or scipy.linalg (0.13 s), nor scipy itself or
-    yaml (numba's import checks scipy's version and reads a .numba_config.yaml with yaml: 15 ms
-    each).  A compiled function of the process that calls np.dot still gets BLAS, and
-    np.convolve is right."""
+    scipy.spatial (0.3-0.5 s), scipy.fft (0.25 s) or scipy.linalg (0.13 s), nor scipy itself
+    (numba's import checks its version: 15 ms).  A compiled function of the process that calls
+    np.dot still gets BLAS, and np.convolve is right."""
     out = subprocess.run([sys.executable, "-c", SCIPY_PROBE], cwd=ROOT, capture_output=True,
                          text=True, check=True).stdout
     backend, loaded, dot, conv, linalg_after = json.loads(out.splitlines()[-1])
@@ -255,8 +254,7 @@ print(json.dumps([numba.config.CACHE_DIR, "yaml" in sys.modules]))
 
 @pytest.mark.skipif(importlib.util.find_spec("numba") is None, reason="numba not installed")
 def test_a_numba_config_file_is_still_read(tmp_path):
-    """numba is imported without yaml only where there is no .numba_config.yaml to read: a
-    working directory that has one still sets numba's configuration."""
+    """numba, imported without scipy, still reads a working directory's .numba_config.yaml."""
     (tmp_path / ".numba_config.yaml").write_text(f"cache_dir: {tmp_path / 'cache'}\n")
     out = subprocess.run([sys.executable, "-c", NUMBA_CONFIG_PROBE], cwd=tmp_path,
                          env=dict(os.environ, PYTHONPATH=str(ROOT)), capture_output=True,

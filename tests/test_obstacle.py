@@ -174,9 +174,8 @@ def test_a_rod_through_a_small_sphere_between_two_checks_stops_the_run(dt):
     """A ring pushed by f = 100 onto a bead of radius 0.03 that holds 2: it goes through.  The
     run stopped only when a check (every 8 steps) found a node inside, and a node that went in
     and out between two checks, or an adaptive step that jumped over the bead, ended "ok" with
-    the ring at z = -2 through it.  Now every evaluation counts, and so does the straight
-    path of each node from the last one (the adaptive run's first step already does it: the
-    scene error of a start that cannot be integrated)."""
+    the ring at z = -2 through it.  Now the obstacle is checked after every accepted step,
+    with the straight path of each node from the last step's state."""
     ring = {"shape": "circle", "radius": 1.0}
     bead = {"kind": "sphere", "center": [1.0, 0.0, -0.52], "radius": 0.03, "rod_radius": 0.01,
             "stiffness": 200.0}
@@ -186,8 +185,7 @@ def test_a_rod_through_a_small_sphere_between_two_checks_stops_the_run(dt):
         "physics": {"drag": {"translational": 10.0, "rotational": 10.0}},
         "effects": {"body_force": {"force": [0.0, 0.0, -100.0]}, "obstacle": [bead]},
         "output": {"every": 0.1}})
-    with pytest.raises(UnstableRun if dt != "auto" else SceneError,
-                       match="passed .* through the surface"):
+    with pytest.raises(UnstableRun, match="passed .* through the surface"):
         frames(sc)
 
 
@@ -225,3 +223,39 @@ def test_a_normal_whose_length_is_out_of_range_is_refused(normal):
 def test_an_empty_list_of_obstacles_is_said_to_be_empty():
     with pytest.raises(SceneError, match="must be a non-empty list of tables"):
         scene({"shape": "circle"}, [], [0.0, 0.0, -1.0])
+
+
+def test_an_adaptive_run_onto_a_wall_is_not_stopped_by_a_rejected_trial_step():
+    """The check sees accepted states only: an adaptive run whose rejected trial steps went
+    through the wall (the review's case: a ring 0.5 above a plane of range 0.02) runs to its
+    end and rests on the wall at d_c - f / K."""
+    ring = {"shape": "circle", "radius": 1.0, "center": [0.0, 0.0, 0.5]}
+    sc = scene_from_dict({
+        "model": "kirchhoff", "grid": {"points": 64},
+        "time": {"dt": "auto", "end": 1.0, "scheme": "sbdf2"}, "filament": [ring],
+        "effects": {"body_force": {"force": [0.0, 0.0, -1.0]},
+                    "obstacle": [{"kind": "plane", "rod_radius": 0.02, "stiffness": 1e4}]},
+        "output": {"every": 0.1}})
+    out = frames(sc)
+    assert out[-1].time == pytest.approx(1.0)
+    np.testing.assert_allclose(out[-1].filaments[0]["X"][:, 2], 0.02 - 1e-4, atol=1e-5)
+
+
+def test_leapfrog_with_an_obstacle_and_the_key_of_a_later_table_are_said():
+    """cnlf's leapfrog grows an explicit push at any step (K = 200 died at t = 2.5 with "energy
+    rose ... reduce time.dt"): a scene error naming the obstacle.  An error of the second table
+    names [1] when the first is disabled (it counted the enabled tables only)."""
+    ring = {"shape": "circle", "radius": 1.0, "center": [0.0, 0.0, 0.3]}
+    wall = {"kind": "plane", "rod_radius": 0.1, "stiffness": 200.0}
+    sc = scene_from_dict({
+        "model": "kirchhoff", "grid": {"points": 64},
+        "time": {"dt": 1e-3, "end": 0.01, "scheme": "cnlf"}, "filament": [ring],
+        "effects": {"obstacle": [wall]}, "output": {"every": 0.01}})
+    with pytest.raises(SceneError, match="grows an explicit push at any step") as err:
+        Simulation(sc, progress=False)
+    assert err.value.key == "effects.obstacle[0].kind"
+    off = {**wall, "enabled": False}
+    big = {"kind": "sphere", "center": [0.0, 0.0, -1e20], "radius": 1e20, "rod_radius": 0.1}
+    with pytest.raises(SceneError) as err:
+        Simulation(scene(ring, [off, big], [0.0, 0.0, -1.0]), progress=False)
+    assert err.value.key == "effects.obstacle[1].radius"

@@ -30,21 +30,40 @@ CSS = """
 """
 
 
-#: seconds after a pushed picture that VTK was still encoding (it encodes in a thread and sends
-#: the last picture done) before the finished one follows; trame-vtk waits 0.5 s from the last
-#: push, so with a push every poll a followed run's picture stayed a frame behind its time
+#: seconds between the push of a picture that VTK was still encoding (it encodes in a thread
+#: and sends the last picture done) and a look for the finished one; trame-vtk looked once,
+#: 0.5 s after the last push, so with a push every poll a followed run's picture stayed a
+#: frame behind its time
 STALE_PICTURE_SECONDS = 0.05
+#: looks for it before giving up (the next push looks again)
+STALE_PICTURE_LOOKS = 20
 
 
 def prompt_pictures(server) -> None:
-    """Send each picture as soon as it is encoded (:data:`STALE_PICTURE_SECONDS`), once the
-    server's protocol exists (``on_server_ready``)."""
+    """Send each picture as soon as it is encoded, once the server's protocol exists
+    (``on_server_ready``): look for it every :data:`STALE_PICTURE_SECONDS` while it is being
+    encoded, up to :data:`STALE_PICTURE_LOOKS` times (trame-vtk's own look came once, 0.5 s
+    after the last push).  Nothing changes where trame-vtk's protocol has another shape."""
     from trame_vtk.modules.vtk.protocols import vtkWebPublishImageDelivery
 
     protocol = server.protocol
     for link in protocol.getLinkProtocols() if protocol is not None else ():
-        if isinstance(link, vtkWebPublishImageDelivery):
+        if isinstance(link, vtkWebPublishImageDelivery) and all(
+                hasattr(link, a) for a in ("push_render", "stale_handler_count",
+                                           "last_stale_time", "delta_stale_time_before_render")):
             link.delta_stale_time_before_render = STALE_PICTURE_SECONDS
+            link.render_stale_image = _looks_again(link)
+
+
+def _looks_again(link):
+    """``render_stale_image`` of the protocol ``link``: push again (no new render: the picture
+    encoded meanwhile) while the last push was stale, up to :data:`STALE_PICTURE_LOOKS`."""
+    def render_stale_image(v_id, stale_count=0):
+        if link.stale_handler_count.get(v_id, 0) > 0:
+            link.stale_handler_count[v_id] -= 1
+            if link.last_stale_time.get(v_id, 0) and stale_count < STALE_PICTURE_LOOKS:
+                link.push_render(v_id, False, stale_count + 1)
+    return render_stale_image
 
 
 def remote_view(view, element_id: str, height: str = VIEW_HEIGHT):

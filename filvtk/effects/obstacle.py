@@ -13,9 +13,9 @@ the same at every N) and d_c = ``distance`` grid spacings of the rod (ds = L / N
 ``energy``.  A rod pressed on with a force f per unit length comes to rest at
 d = d_c - f_n / K.  Diagnostics (summed over the obstacles): ``obstacle_energy`` and the total
 force of the obstacles on the rods, ``obstacle_force_x``, ``_y``, ``_z`` (= sum_i g_i ds_i); the
-point array ``obstacle_force``.  :meth:`Obstacle.check` stops the run (exit 3) when a rod's
-centreline has passed the surface (d < 0) at an evaluation since the last check, or (a sphere)
-on the straight path of a node between two evaluations.  A fixed step must hold the explicit
+point array ``obstacle_force``.  :meth:`Obstacle.check`, after every accepted step, stops the
+run (exit 3) when a rod's centreline has passed the surface (d < 0), or (a sphere) did so on
+the straight path of a node from the last step's state.  A fixed step must hold the explicit
 push: K dt / eta1 at most half the scheme's explicit limit (:meth:`Obstacle.build`, a scene
 error otherwise).  Imports only numpy.
 """
@@ -67,6 +67,7 @@ class Obstacle(Effect):
     many = True
     order = 30
     point_arrays = ("obstacle_force",)
+    check_every_step = True
     diagnostics = ("obstacle_energy", "obstacle_force_x", "obstacle_force_y",
                    "obstacle_force_z")
     keys = {
@@ -112,10 +113,13 @@ class Obstacle(Effect):
         return effect
 
     def _key(self, params, scene, key: str) -> str:
-        """The scene key ``effects.obstacle[i].key`` of this obstacle's table ``params``."""
-        tables = scene.effects.get(self.name, ())
-        index = next((i for i, table in enumerate(tables) if table is params), 0)
-        return f"effects.{self.name}[{index}].{key}"
+        """The scene key ``effects.obstacle[i].key`` of this obstacle's table ``params`` (i
+        its place among all the scene's obstacle tables, the disabled ones too)."""
+        built = next((i for i, table in enumerate(scene.effects.get(self.name, ()))
+                      if table is params), 0)
+        given = [i for i, table in enumerate(scene.data.get("effects", {}).get(self.name, ()))
+                 if table.get("enabled", True)]
+        return f"effects.{self.name}[{given[built] if built < len(given) else built}].{key}"
 
     def _check_scale(self, params, context) -> None:
         """The distances to the surface are differences of numbers of the obstacle's size
@@ -124,7 +128,7 @@ class Obstacle(Effect):
         was nowhere near it.  A SceneError then, naming the key."""
         reach = float(self._range(np.array([c.length for c in context.curves])).min())
         if self.kind == "plane":
-            key, size = "point", float(np.abs(params.point).max())
+            key, size = "point", abs(self.offset)
         else:
             centre = float(np.abs(self.center).max())
             key, size = ("radius", self.radius) if self.radius >= centre else ("center", centre)
@@ -149,9 +153,14 @@ class Obstacle(Effect):
         if scene.adaptive:                     # the step is controlled by its error
             return
         limit = get_scheme(scene.scheme).explicit_decay_limit()
+        if limit == 0.0:
+            raise SceneError(f"time.scheme {scene.scheme!r} grows an explicit push at any step "
+                             "(its leapfrog): allowed with an obstacle: sbdf1 .. sbdf4, cnab2, "
+                             "mcnab2, rk4 or time.dt = \"auto\"", scene.path,
+                             self._key(params, scene, "kind"), self.kind)
         drag = float(scene.physics.drag.translational)
         rate = self.stiffness * scene.dt / drag
-        if not limit or rate <= 0.5 * limit:
+        if limit is None or rate <= 0.5 * limit:
             return
         held = 0.5 * limit * drag / scene.dt
         raise SceneError(
@@ -174,8 +183,8 @@ class Obstacle(Effect):
             self.radius = float(params.radius)
         self.rod_radius = params.get("rod_radius")
         self.distance = float(params.distance)
-        self.closest = np.inf
-        self._previous = None                  # a sphere: the points of the last evaluation
+        self.closest = np.inf                  # the least distance at the last evaluation
+        self._last_X = self._previous = None   # its points; a sphere: those of the last check
 
     def _range(self, lengths: np.ndarray) -> np.ndarray:
         """d_c per rod: ``distance`` grid spacings, or ``rod_radius``."""
@@ -198,15 +207,15 @@ class Obstacle(Effect):
         gap = np.maximum(reach[:, None] - d, 0.0)
         ds = lengths / X.shape[1]
         force = (self.stiffness * gap)[..., None] * n if gap.any() else None
-        self.closest = min(self.closest, float(d.min()), self._swept(X))
+        self.closest, self._last_X = float(d.min()), X
         return ObstacleResult(force, gap, self.stiffness, ds, reach)
 
     def _swept(self, X: np.ndarray) -> float:
         """A sphere: the least signed distance of the straight paths of the points from the
-        last evaluation to this one (a step that carries a point through a small sphere, in
-        and out again, or over it whole, as a large adaptive step can); inf for a plane, which
-        a point cannot cross without ending on its wrong side."""
-        if self.kind != "sphere":
+        state of the last check to this one (a step that carries a point through a small
+        sphere, or over it whole, as a large adaptive step can); inf for a plane, which a point
+        cannot cross without ending on its wrong side."""
+        if self.kind != "sphere" or X is None:
             return np.inf
         before, self._previous = self._previous, X.copy()
         if before is None or before.shape != X.shape:
@@ -219,14 +228,15 @@ class Obstacle(Effect):
         return float(np.sqrt(np.einsum("...c,...c->...", r, r)).min()) - self.radius
 
     def load_state(self, state: dict) -> None:
-        """A state of another time: the path from the last evaluation is no path."""
-        self._previous, self.closest = None, np.inf
+        """A state of another time: the path from the last check's is no path."""
+        self._previous = None
 
     def check(self, t: float, contribution) -> None:
-        """A rod's centreline on the wrong side of the surface at any evaluation since the last
-        check (a rod that went in and out between two checks, through a small sphere, too):
-        the push did not hold it."""
-        closest, self.closest = self.closest, np.inf
+        """A rod's centreline on the wrong side of the surface after a step, or on the way
+        from the last step's state through a sphere (checked after every accepted step:
+        :attr:`check_every_step`; a rod that went in and out of a small sphere between two
+        checks of 8 steps had ended the run "ok"): the push did not hold it."""
+        closest = min(self.closest, self._swept(self._last_X))
         if closest < 0.0:
             raise UnstableRun(t, f"obstacle ({self.kind})", f"a rod's centreline passed "
                               f"{-closest:.3g} through the surface", "raise its stiffness "

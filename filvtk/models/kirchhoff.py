@@ -33,7 +33,7 @@ from ..frame import Deferred
 from ..parts import Geometry, Model, check_contribution, checked
 from ..schema import Key, positive
 from ..twist import PROFILES
-from .base import Layout, check_finite
+from .base import CHECK_EVERY, Layout, check_finite
 from .rod import Rod
 
 __all__ = ["KirchhoffRod"]
@@ -73,6 +73,9 @@ class KirchhoffRod(Model):
                   guards.ENERGY_DISSIPATES, dataclasses.replace(
                       guards.BENDING_BOUND, limit=lambda model: sum(
                           2.0 * math.pi**2 * rod.A / rod.length for rod in model.rods)))
+    #: the diagnostics :meth:`fields` adds after the effects' (theirs must not take them)
+    LATER = ("total_twist", "writhe", "link", "min_separation", "max_curvature",
+             "max_tension", "closure_error")
     #: pairs this many points apart or fewer are not "non-local" in min_separation (the
     #: contact effect's ``exclude`` when it has one)
     EXCLUDE = 20
@@ -83,6 +86,7 @@ class KirchhoffRod(Model):
         self.nf = nf = len(self.rods)
         self.grid = self.rods[0].grid
         self.effects = tuple(effects)
+        self._every_step = any(getattr(e, "check_every_step", False) for e in self.effects)
         self.exclude = int(max((e.exclude for e in self.effects if hasattr(e, "exclude")),
                                default=self.EXCLUDE))
         self.last_contributions = None
@@ -220,7 +224,7 @@ class KirchhoffRod(Model):
         diag = {"length": [float(rod.length) for rod in self.rods], "energy": elastic,
                 "elastic_energy": elastic, "dissipation": dissipation}
         energy = elastic
-        own = set(fils[0]) | set(diag)
+        own = {*fils[0], *diag, *self.LATER}
         for effect, part in zip(self.effects, rates[0].contributions or (), strict=False):
             arrays, values = part.arrays(), part.diagnostics()
             taken = sorted(own.intersection([*arrays, *values]))
@@ -257,6 +261,10 @@ class KirchhoffRod(Model):
                      "closure_error": max(d["closure_error"] for d in each)})
         return fils, (True,) * self.nf, diag
 
+    def check_interval(self, u: np.ndarray, dt: float) -> int:
+        """Steps between two checks: every step when an effect asks (an obstacle)."""
+        return 1 if self._every_step else CHECK_EVERY
+
     def check(self, t: float, u: np.ndarray, dt: float) -> None:
         """Raise UnstableRun when the solution blew up or an effect failed (e.g. contact)."""
         check_finite(t, u, self.layout)
@@ -282,11 +290,10 @@ class KirchhoffRod(Model):
             prefix = "" if self.nf == 1 else f"rod{k}."
             rod.tension.load_state({key: state[prefix + key]
                                     for key in ("tension", "tension_times")})
-        for i, effect in enumerate(self.effects):
+        for i, effect in enumerate(self.effects):       # every one: a state of another time
             prefix = f"effect{i}."
-            part = {k[len(prefix):]: v for k, v in state.items() if k.startswith(prefix)}
-            if part:
-                effect.load_state(part)
+            effect.load_state({k[len(prefix):]: v for k, v in state.items()
+                               if k.startswith(prefix)})
 
 
 def _pair_names(nf: int) -> list[str]:
