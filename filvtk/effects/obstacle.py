@@ -99,10 +99,9 @@ class Obstacle(Effect):
                              f"(kind is {kind!r})")
                 if other == kind:
                     params.setdefault(key, default)
-        length = np.linalg.norm(params["normal"]) if kind == "plane" else 1.0
-        if not (np.isfinite(length) and length > 0.0):        # 1e-200: its length underflows
+        if kind == "plane" and not 0.0 < np.linalg.norm(params["normal"]) < np.inf:
             ctx.fail(f"{where}.normal", params["normal"], "must not be zero (nor so small or so "
-                     "large that its length is out of floating-point range)")
+                     "large that its length is out of floating-point range: 1e-200 underflows)")
 
     @classmethod
     def build(cls, params, context) -> Obstacle:
