@@ -336,6 +336,41 @@ def test_the_run_process_plots_only_every_30_s(scene, frames, tmp_path):
     assert (tmp_path / "diagnostics.png").exists()
 
 
+PLOT_IN_A_NEW_PROCESS = """
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from filvtk.output.background import _import_plotting
+
+if sys.argv[1] == "writer":
+    _import_plotting()                    # as the writer process imports matplotlib
+import matplotlib.artist
+import matplotlib.lines
+
+from filvtk.output.diagnostics import DiagnosticsFigure
+
+t = np.linspace(0.0, 2.0, 21)
+figure = DiagnosticsFigure({"time": t, "length": 6.28 + 0 * t, "energy": np.exp(-t)}, 90)
+Path(sys.argv[2]).write_bytes(figure.png())
+print("Properties" in matplotlib.lines.Line2D.set.__doc__,
+      "Properties" in matplotlib.artist.kwdoc(matplotlib.lines.Line2D))
+"""
+
+
+def test_the_writer_imports_matplotlib_without_docstrings_and_draws_the_same_png(tmp_path):
+    """The writer process skips matplotlib's lists of properties in its docstrings (0.1 s of
+    its 0.4 s import) and leaves ``kwdoc`` working: the same diagnostics.png, byte for byte."""
+    said = {}
+    for how in ("usual", "writer"):
+        said[how] = subprocess.run([sys.executable, "-c", PLOT_IN_A_NEW_PROCESS, how,
+                                    str(tmp_path / f"{how}.png")], capture_output=True,
+                                   text=True, check=True).stdout.split()
+    assert said == {"usual": ["True", "True"], "writer": ["False", "True"]}
+    assert (tmp_path / "writer.png").read_bytes() == (tmp_path / "usual.png").read_bytes()
+
+
 # --------------------------------------------------------------------------- the lock
 def test_a_second_writer_on_the_folder_fails_with_a_scene_error(scene, tmp_path):
     first = open_writer(tmp_path, scene)

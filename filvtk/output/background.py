@@ -378,10 +378,29 @@ def _fill_inbox(conn, inbox: queue.Queue) -> None:
 
 
 def _import_plotting() -> None:
-    """Import what ``diagnostics.png`` needs now, while the parent steps (0.3 s)."""
+    """Import what ``diagnostics.png`` needs now, while the parent steps (0.4 s).
+
+    Without the docstrings that matplotlib writes, while it imports, for the ``set`` method of
+    every Artist class it defines (a list of all their properties, 0.1 s of the 0.4): nothing
+    in this process reads a docstring, and what is drawn does not depend on them.  Its
+    ``kwdoc``, which writes those lists, is itself again once the import is done."""
     with suppress(ImportError):
-        import matplotlib.backends.backend_agg  # noqa: F401
-        import matplotlib.figure  # noqa: F401
+        import matplotlib.artist as artist
+
+        kwdoc = getattr(artist, "kwdoc", None)
+        if kwdoc is not None:
+            artist.kwdoc = _no_kwdoc
+        try:
+            import matplotlib.backends.backend_agg  # noqa: F401
+            import matplotlib.figure  # noqa: F401
+        finally:
+            if kwdoc is not None:
+                artist.kwdoc = kwdoc
+
+
+def _no_kwdoc(artist) -> str:
+    """What matplotlib's ``kwdoc`` stands in for while the writer imports matplotlib."""
+    return ""
 
 
 def _report(conn, exc: BaseException, status: dict) -> None:
