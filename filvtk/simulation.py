@@ -112,6 +112,15 @@ MAX_STEPS = 10**9         # more time steps than this is a mistake in time.dt or
 RESOLVED_CLOSURE = 1e-2   # largest closure error of the initial reconstruction we accept
 
 
+def check_steps(scene) -> None:
+    """Refuse a fixed-step scene of more than :data:`MAX_STEPS` steps (SceneError, naming
+    time.dt); a Simulation checks it, and so does whatever plans a scene's frames ahead."""
+    if not scene.adaptive and scene.steps > MAX_STEPS:
+        raise SceneError(f"time.end / time.dt = {scene.end / scene.dt:.3g} steps, more than "
+                         f"the {MAX_STEPS:.0e} a run may take; increase time.dt", scene.path,
+                         "time.dt", scene.dt)
+
+
 def check_resolved(scene, index: int, curve) -> None:
     """Refuse an initial curve that N points do not resolve (e.g. a rough, noisy polyline).
 
@@ -181,11 +190,8 @@ class Simulation:
             self.steps_per_frame = None
         else:
             self.steps_per_frame = max(1, round(scene.output.every / scene.dt))
+            check_steps(scene)
             self.total_steps = scene.steps
-            if self.total_steps > MAX_STEPS:
-                raise SceneError(f"time.end / time.dt = {scene.end / scene.dt:.3g} steps, "
-                                 f"more than the {MAX_STEPS:.0e} a run may take; increase "
-                                 "time.dt", scene.path, "time.dt", scene.dt)
         self.progress = sys.stderr.isatty() if progress is None else progress
         try:
             with np.errstate(all="ignore"), jit.compile_notice(self.progress):

@@ -93,6 +93,10 @@ def test_bad_override_and_missing_scene(tmp_path):
     res = filvtk("run", tmp_path / "missing.toml")
     assert res.returncode == 2 and "missing.toml" in res.stderr
     assert len(res.stderr.strip().splitlines()) == 1
+    res = filvtk("run", scene, "--set", "time.end=1e12", "--out", tmp_path / "o")
+    assert res.returncode == 2 and len(res.stderr.strip().splitlines()) == 1, res.stderr
+    assert "steps, more than the 1e+09 a run may take; increase time.dt" in res.stderr
+    assert not (tmp_path / "o").exists()
 
 
 @pytest.mark.parametrize("command", ["run", "sweep"])

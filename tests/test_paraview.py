@@ -397,8 +397,9 @@ def bad_scenes(tmp_path) -> dict[str, Path]:
 @pytest.mark.integration
 def test_errors_give_a_message_and_an_empty_output(bad_scenes, tmp_path):
     """Bad paths, bad files, bad values: one message each (naming key and value), empty
-    outputs, pvpython carries on; a property of another model is ignored with a warning; a
-    good scene afterwards works again on the source that failed."""
+    outputs, pvpython carries on; a property of another model is ignored with a warning; an
+    End Time too far for a run under way is refused like one in the scene file; a good scene
+    afterwards works again on the source that failed."""
     need("paraview")
     good = str(EXAMPLES / "thesis_curve.toml")
     cases = [
@@ -413,6 +414,15 @@ def test_errors_give_a_message_and_an_empty_output(bad_scenes, tmp_path):
         ("contact_on_curvature_flow", {"SceneFile": good, "Contact": 1, "EndTime": 0.1}, 0.1,
          "ignored (not for this scene's model 'curvature_flow'): Contact (model kirchhoff)"),
         ("unstable", {"SceneFile": str(bad_scenes["unstable"])}, 0.5, "unstable at t = "),
+        # a run under way, then an End Time of 5e6 output frames (2e8 steps), back, then one
+        # of 2e9 steps: each checked before its list of frames is made (it took all memory)
+        ("started", {"SceneFile": good, "EndTime": 0.1}, 0.1, None),
+        ("then_end_beyond_the_frames", {"EndTime": 1e5}, 0.1,
+         "time.end / output.every = 5e+06 output frames, more than the 1e+06 a ParaView "
+         "source offers"),
+        ("then_back", {"EndTime": 0.1}, 0.1, None),
+        ("then_end_beyond_the_steps", {"EndTime": 1e6}, 0.1,
+         "time.dt = 0.0005: time.end / time.dt = 2e+09 steps, more than the 1e+09"),
         ("recovered", {"SceneFile": good, "EndTime": 0.1}, 0.1, None),
     ]
     (tmp_path / "cases.json").write_text(json.dumps([c[:3] for c in cases]))

@@ -271,11 +271,9 @@ class FilvtkSimulation(VTKPythonAlgorithmBase):
             info = outInfoVec.GetInformationObject(port)
             info.Remove(executive.TIME_STEPS())
             info.Remove(executive.TIME_RANGE())
-            for t in times:
-                info.Append(executive.TIME_STEPS(), t)
-            if times:
-                info.Append(executive.TIME_RANGE(), times[0])
-                info.Append(executive.TIME_RANGE(), times[-1])
+            if times:                  # at once: an Append each takes O(n^2) (4 s for 1e5)
+                info.Set(executive.TIME_STEPS(), times, len(times))
+                info.Set(executive.TIME_RANGE(), [times[0], times[-1]], 2)
         return 1
 
     def RequestData(self, request, inInfoVec, outInfoVec):

@@ -3,9 +3,10 @@
     pvpython check_errors.py --cases CASES.json --out STEM
 
 CASES.json is a list of ``[name, {property: value}, time]``; each case gets a new source (as
-from the Sources menu: no scene file yet), but the case named ``recovered`` reuses the one
-before; ``@@case NAME`` is written to stderr so that the messages of each case can be told
-apart.  Records, per case, the size of both outputs and their time.
+from the Sources menu: no scene file yet), but the case named ``recovered`` and those named
+``then_...`` reuse the one before (its run, extended or restarted); ``@@case NAME`` is written
+to stderr so that the messages of each case can be told apart.  Records, per case, the size of
+both outputs and their time.
 """
 
 from __future__ import annotations
@@ -28,7 +29,7 @@ def main() -> None:
     results = {}
     for name, props, time in json.loads(Path(args.cases).read_text()):
         print(f"@@case {name}", file=sys.stderr, flush=True)
-        if name != "recovered":
+        if name != "recovered" and not name.startswith("then_"):
             src = simple.filvtkSimulation(Tube=0)
         for prop, value in props.items():
             setattr(src, prop, value)

@@ -24,13 +24,16 @@ import math
 from filvtk import load_scene
 from filvtk.errors import SceneError, UnstableRun
 from filvtk.schema import allows
-from filvtk.simulation import Simulation
+from filvtk.simulation import Simulation, check_steps
 
 from .properties import overrides, scene_properties, scene_values
 
 __all__ = ["SceneRun", "Failed", "TIME_TOL"]
 
 TIME_TOL = 1e-9                     # relative tolerance when a requested time picks a frame
+#: output frames a source offers at most (every one is a time in the pipeline: a million take
+#: 0.3 s to list, and their keys and times 60 MB)
+MAX_FRAMES = 10**6
 ERROR, WARNING = "error", "warning"
 
 
@@ -173,19 +176,38 @@ class SceneRun:
         if self.sim is not None and not self.problem:
             if scene.data == self.scene.data:
                 return
-            if _without_end(scene.data) == _without_end(self.scene.data) and \
-                    self._extend(scene):
+            try:
+                if _without_end(scene.data) == _without_end(self.scene.data) and \
+                        self._extend(scene):
+                    return
+            except SceneError as err:     # the new time.end: too many steps or frames
+                self._forget()
+                self.problem = str(err)
                 return
         self._start(scene)
 
     @staticmethod
     def _outputs(sim: Simulation, scene) -> tuple[list, list[float]]:
-        """(the cache keys, the times) of ``scene``'s output frames (see :meth:`_key`)."""
+        """(the cache keys, the times) of ``scene``'s output frames (see :meth:`_key`).
+
+        Raises
+        ------
+        SceneError
+            for more steps than a run may take, or more than :data:`MAX_FRAMES` frames
+        """
+        check_steps(scene)                # a new time.end has not been through a Simulation
+        every, end = scene.output.every, scene.end
+        count = 1 + (math.ceil(scene.steps / sim.steps_per_frame) if not sim.adaptive else
+                     math.floor(end / every + 1e-9) + 1)
+        if count > MAX_FRAMES:
+            raise SceneError(f"time.end / output.every = {end / every:.3g} output frames, more "
+                             f"than the {MAX_FRAMES:.0e} a ParaView source offers; increase "
+                             "output.every (property Interval) or decrease time.end",
+                             scene.path, "output.every", every)
         if not sim.adaptive:
-            every, total = sim.steps_per_frame, max(1, math.ceil(scene.end / scene.dt - 1e-9))
+            every, total = sim.steps_per_frame, scene.steps
             steps = [*range(0, total, every), total]
             return steps, [s * sim.dt for s in steps]
-        every, end = scene.output.every, scene.end
         times = [k * every for k in range(math.floor(end / every + 1e-9) + 1)]
         if end - times[-1] > TIME_TOL * end:
             times.append(end)
@@ -227,9 +249,14 @@ class SceneRun:
         except SceneError as err:
             self.problem = str(err)
             return
+        try:
+            self.steps, self.times = self._outputs(self.sim, scene)
+        except SceneError as err:
+            self._forget()
+            self.problem = str(err)
+            return
         self.scene = scene
         self._iter = self.sim.frames()
-        self.steps, self.times = self._outputs(self.sim, scene)
 
     # --- frames ----------------------------------------------------------------------------
     def index(self, t: float | None) -> int:
