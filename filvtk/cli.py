@@ -441,7 +441,8 @@ def build_parser() -> argparse.ArgumentParser:
                         "arclength; a vector array (contact_force, velocity) by its length")
     p.add_argument("--size", default="1280x720", metavar="WxH",
                    help="picture size in pixels, even numbers (default: 1280x720)")
-    p.add_argument("--fps", type=float, default=24.0, help="frames per second (default: 24)")
+    p.add_argument("--fps", type=float, default=24.0,
+                   help="frames per second: 0.01 to 240 (.mp4), to 50 (.gif); default: 24")
     p.add_argument("--png-every", type=int, default=0, metavar="K",
                    help="also write every K-th frame as DIR/stills/<name>_NNNNNN.png "
                         "(default: 0, none)")

@@ -31,6 +31,10 @@ __all__ = ["RenderResult", "MOVIE_SUFFIXES", "parse_size", "check_movie_path", "
 
 MOVIE_SUFFIXES = (".mp4", ".gif")
 CRF = 15            # h264 quality (0 lossless .. 51 worst; imageio-ffmpeg's quality 7 of 10)
+#: frames per second a movie may have, by kind: above 240 an mp4's rate no longer reads back
+#: (imageio-ffmpeg reads 1000 as 0), and a GIF's frame time is whole hundredths of a second,
+#: which browsers show as 0.1 s when under 0.02 s
+FPS_RANGE = {".mp4": (0.01, 240.0), ".gif": (0.01, 50.0)}
 
 
 @dataclass
@@ -215,13 +219,15 @@ def render_movie(run_dir: str | os.PathLike | RunData, movie: str | os.PathLike 
     from .output.atomic import atomic_path
 
     data = run_dir if isinstance(run_dir, RunData) else read_run(run_dir)
-    if not fps > 0:
-        raise SceneError("must be a positive number of frames per second", key="--fps",
-                         value=fps)
     if png_every < 0:
         raise SceneError("must be 0 (no stills) or a positive number of frames",
                          key="--png-every", value=png_every)
     out = check_movie_path(movie) if movie is not None else default_movie_path(data)
+    low, high = FPS_RANGE[out.suffix.lower()]
+    if not low <= fps <= high:
+        kind = "an .mp4" if out.suffix.lower() == ".mp4" else "a .gif"
+        raise SceneError(f"must be a number of frames per second from {low:g} to {high:g} "
+                         f"for {kind} movie", key="--fps", value=fps)
     start = _time.perf_counter()
     view = SeriesView(data, field, tube=tube, size=size, look=look)
     stills_dir = data.path / "stills"

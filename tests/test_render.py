@@ -371,6 +371,29 @@ def test_caption_scales_with_the_picture_and_stays_inside(circle_run, size):
     view.close()
 
 
+@pytest.mark.parametrize("fps, movie, allowed", [
+    ("inf", "m.mp4", "from 0.01 to 240 for an .mp4 movie"),
+    ("nan", "m.mp4", "from 0.01 to 240"), ("0", "m.mp4", "from 0.01 to 240"),
+    ("1e9", "m.mp4", "from 0.01 to 240"), ("1e-9", "m.mp4", "from 0.01 to 240"),
+    ("51", "m.gif", "from 0.01 to 50 for a .gif movie"),
+])
+def test_a_frame_rate_the_movie_cannot_have_is_one_line(circle_run, tmp_path, fps, movie,
+                                                        allowed):
+    """Not a traceback (inf), nor a movie at another rate (1e9 read back 0), nor ffmpeg's
+    complaint about the movie file (1e-9)."""
+    render_error(circle_run, "--fps", fps, "--movie", tmp_path / movie,
+                 named=[f"--fps = {float(fps)!r}", allowed], folders=[circle_run, tmp_path])
+    assert not (tmp_path / movie).exists()
+
+
+def test_a_movie_at_the_highest_frame_rate_reads_back_at_it(circle_run, tmp_path):
+    need("egl")
+    movie = tmp_path / "fast.mp4"
+    assert main(["render", str(circle_run), "--movie", str(movie), "--size", "96x64",
+                 "--fps", "240", "--quiet"]) == 0
+    assert imageio.get_reader(movie).get_meta_data()["fps"] == pytest.approx(240)
+
+
 def test_render_writes_a_gif_that_reads_back(circle_run, tmp_path):
     need("egl")
     gif = tmp_path / "circle.gif"
