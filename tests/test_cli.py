@@ -107,6 +107,28 @@ def test_an_empty_out_is_refused_not_the_default(tmp_path, command):
     assert "--out: an empty path" in lines[0] and not (tmp_path / "out").exists()
 
 
+def test_an_output_folder_on_a_read_only_disk_is_a_user_error(tmp_path, monkeypatch, capsys):
+    """A read-only file system (EROFS) where the run starts its folder: exit 2 and the line
+    of a folder without permission, as sweep and render say, not exit 4 with "make room"."""
+    import errno
+    import pathlib
+
+    from filvtk.cli import main
+
+    scene, out = write_scene(tmp_path / "s.toml", SHORT), tmp_path / "ro" / "new"
+    real = pathlib.Path.mkdir
+
+    def mkdir(self, *args, **kw):
+        if self == out:
+            raise OSError(errno.EROFS, "Read-only file system", str(self))
+        return real(self, *args, **kw)
+    monkeypatch.setattr(pathlib.Path, "mkdir", mkdir)
+    assert main(["run", str(scene), "--out", str(out), "--quiet"]) == 2
+    assert capsys.readouterr().err.strip().splitlines() == [
+        f"filvtk: error: --out = '{out}': cannot create or write the output folder "
+        "(Read-only file system)"]
+
+
 def test_a_benchmark_folder_that_cannot_be_made_is_one_line(tmp_path):
     (tmp_path / "afile").write_text("")
     for out, why in ((tmp_path / "afile", "a file is in the way"),

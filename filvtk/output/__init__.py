@@ -47,6 +47,7 @@ process instead.
 
 from __future__ import annotations
 
+import errno
 import importlib
 import math
 import os
@@ -177,8 +178,8 @@ class OutputWriter:
             except BaseException:
                 self._lock.release()
                 raise
-        except OSError as err:
-            if err.errno in DISK_ERRORS:
+        except OSError as err:            # a read-only place is where the user pointed: as a
+            if err.errno in DISK_ERRORS and err.errno != errno.EROFS:     # folder not allowed
                 raise output_error(err, err.filename or self.dir) from err
             raise SceneError(f"cannot create or write the output folder "
                              f"({err.strerror or err})", key="--out", value=str(out_dir)) from err
