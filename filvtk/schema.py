@@ -349,6 +349,10 @@ def apply_overrides(raw: dict, overrides: dict[str, object], ctx: Ctx) -> None:
             targets, rest = fils, parts[1:]
             if rest and _INDEX.fullmatch(rest[0]):
                 targets, rest = [_item(fils, rest[0], "filament", dotted, value, ctx)], rest[1:]
+            if not rest and all(parts):                 # filament(.I) = {table}: its keys
+                for fil in targets:
+                    _merge_keys(fil, value, "filament", dotted, ctx)
+                continue
         if not rest or not all(rest):
             ctx.fail(dotted, value, "not a key: use dotted names like time.dt or "
                      "filament.0.radius")
@@ -381,9 +385,22 @@ def _set(table: object, parts: list[str], value: object, dotted: str, ctx: Ctx) 
         if not isinstance(table, dict):
             break
         table = table.setdefault(part, {})
+    if isinstance(table, list) and _INDEX.fullmatch(parts[-1]):    # obstacle.0 = {table}
+        where = ".".join(parts[:-1])
+        _merge_keys(_item(table, parts[-1], where, dotted, value, ctx), value, where, dotted, ctx)
+        return
     if not isinstance(table, dict):
         ctx.fail(dotted, value, f"cannot set: {'.'.join(parts[:-1])} is not a table")
     _merge(table, parts[-1], copy.deepcopy(value))
+
+
+def _merge_keys(item: object, value: object, name: str, dotted: str, ctx: Ctx) -> None:
+    """The keys of the table ``value`` set in ``item``, a table of the list ``name``."""
+    if not isinstance(value, dict) or not isinstance(item, dict):
+        ctx.fail(dotted, value, f"an item of [[{name}]] is a table: give a table of the keys "
+                 f"to set (e.g. {dotted} = {{ KEY = VALUE }}), or set one as {dotted}.KEY")
+    for k, v in value.items():
+        _merge(item, k, copy.deepcopy(v))
 
 
 def _merge(table: dict, key: str, value: object) -> None:

@@ -347,6 +347,29 @@ def test_an_override_reaches_the_item_of_a_list_of_tables():
     assert scene.effects["obstacle"][0].stiffness == 50.0
 
 
+def test_a_table_override_of_an_item_sets_its_keys_and_keeps_the_others():
+    """--set 'effects.obstacle.0={stiffness=50}' and 'filament.1={radius=2}' are the dotted
+    keys of the item (they were refused: "not a table", "not a key"); not a table: one line."""
+    wall = load_scene(EXAMPLES / "ring_on_wall.toml")
+    scene = load_scene(EXAMPLES / "ring_on_wall.toml",
+                       overrides=parse_overrides(["effects.obstacle.0={stiffness=50}"]))
+    assert scene.effects["obstacle"][0].stiffness == 50.0
+    assert scene.effects["obstacle"][0].kind == wall.effects["obstacle"][0].kind
+    assert scene.effects["obstacle"][0].rod_radius == wall.effects["obstacle"][0].rod_radius
+    pair = load_scene(EXAMPLES / "vortex_pair.toml", overrides=parse_overrides(
+        ["filament.1={radius=0.4}", "filament={circulation=2.0}"]))
+    assert [f.params["radius"] for f in pair.filaments] == [0.3, 0.4]
+    assert [f.properties["circulation"] for f in pair.filaments] == [2.0, 2.0]
+    assert [f.params["center"] for f in pair.filaments] == [(-0.5, 0, 0), (0.5, 0, 0)]
+    for dotted, value, words in [("effects.obstacle.0", 3, "an item of [[effects.obstacle]] "
+                                  "is a table"),
+                                 ("effects.obstacle.1", {"stiffness": 1.0}, "out of range"),
+                                 ("filament.0", 2, "an item of [[filament]] is a table")]:
+        error = error_of(load_scene, EXAMPLES / ("vortex_pair.toml" if dotted[0] == "f" else
+                                                 "ring_on_wall.toml"), {dotted: value})
+        assert error.key == dotted and words in str(error), str(error)
+
+
 def test_overrides_reach_every_level(tmp_path):
     path = write(tmp_path, 'model = "vortex"\n[time]\ndt = 0.01\n'
                            '[[filament]]\nshape = "circle"\n[[filament]]\nshape = "circle"\n')
