@@ -347,7 +347,7 @@ def apply_overrides(raw: dict, overrides: dict[str, object], ctx: Ctx) -> None:
             if not isinstance(fils, list) or not fils:
                 ctx.fail(dotted, value, "the scene has no [[filament]] to set")
             targets, rest = fils, parts[1:]
-            if rest and _INDEX.fullmatch(rest[0]):
+            if rest and LIST_INDEX.fullmatch(rest[0]):
                 targets, rest = [_item(fils, rest[0], "filament", dotted, value, ctx)], rest[1:]
             if not rest and all(parts):                 # filament(.I) = {table}: its keys
                 for fil in targets:
@@ -361,7 +361,7 @@ def apply_overrides(raw: dict, overrides: dict[str, object], ctx: Ctx) -> None:
 
 
 #: a list index in a dotted key (``filament.0.radius``, ``effects.obstacle.1.kind``)
-_INDEX = re.compile(r"[+-]?\d+")
+LIST_INDEX = re.compile(r"[+-]?\d+")
 
 
 def _item(items: list, index: str, name: str, dotted: str, value: object, ctx: Ctx) -> object:
@@ -375,7 +375,7 @@ def _item(items: list, index: str, name: str, dotted: str, value: object, ctx: C
 
 def _set(table: object, parts: list[str], value: object, dotted: str, ctx: Ctx) -> None:
     for k, part in enumerate(parts[:-1]):
-        if _INDEX.fullmatch(part):                    # an item of a list of tables
+        if LIST_INDEX.fullmatch(part):                    # an item of a list of tables
             where = ".".join(parts[:k]) or "the scene"
             if not isinstance(table, list):
                 ctx.fail(dotted, value, f"{where} is not a list of tables ([[{where}]]): no "
@@ -385,7 +385,7 @@ def _set(table: object, parts: list[str], value: object, dotted: str, ctx: Ctx) 
         if not isinstance(table, dict):
             break
         table = table.setdefault(part, {})
-    if isinstance(table, list) and _INDEX.fullmatch(parts[-1]):    # obstacle.0 = {table}
+    if isinstance(table, list) and LIST_INDEX.fullmatch(parts[-1]):    # obstacle.0 = {table}
         where = ".".join(parts[:-1])
         _merge_keys(_item(table, parts[-1], where, dotted, value, ctx), value, where, dotted, ctx)
         return

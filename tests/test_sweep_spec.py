@@ -63,6 +63,15 @@ def test_zip_points_take_the_lists_side_by_side(tmp_path):
     ('[parameters]\n"time.dt" = [0.1]\n[set]\n"time.dt" = 0.2\n', "set.time.dt",
      "also a parameter"),
     ('[set]\n"time.dt" = 0.2\n', "parameters", "required"),
+    # one value under two names: the table said 1 and 2, the points ran 2 and 1 (or 3 twice)
+    ('mode = "zip"\n[parameters]\n"filament.twist.total" = [1, 2]\n'
+     '"filament.0.twist.total" = [2, 1]\n', "parameters.filament.0.twist.total",
+     "sets what the parameter 'filament.twist.total' sets: give it once"),
+    ('[parameters]\n"filament.0.twist" = [{total = 1}, {total = 2}]\n[set]\n'
+     '"filament.twist.total" = 3\n', "set.filament.twist.total",
+     "sets what the parameter 'filament.0.twist' sets"),
+    ('[parameters]\n"filament.00.twist.total" = [1]\n[set]\n"filament.0.twist" = '
+     '{total = 2}\n', "set.filament.0.twist.total", "sets what the parameter"),
 ])
 def test_a_mistake_in_the_sweep_file_is_one_line_and_exit_2(tmp_path, capsys, text, key, words):
     path = write(tmp_path, text)
@@ -72,6 +81,14 @@ def test_a_mistake_in_the_sweep_file_is_one_line_and_exit_2(tmp_path, capsys, te
     # the key and its value; a missing key (no value to show) the key and what it needs
     assert str(path) in err and (f"{key} = " in err or f"{key}: {words}" in err)
     assert words in err and not (tmp_path / "out").exists()
+
+
+def test_a_parameter_table_and_another_key_of_its_table_are_no_conflict(tmp_path):
+    """A table value sets its own keys only: twist = {total} and twist.profile both hold."""
+    plan = load_sweep(write(tmp_path, '[parameters]\n"filament.0.twist" = [{total = 1}]\n'
+                                      '[set]\n"filament.twist.profile" = "sine"\n'))
+    scene = filvtk.load_scene(CLOVER, overrides=plan.points[0].overrides)
+    assert scene.filaments[0].properties["twist"] == {"total": 1, "profile": "sine"}
 
 
 def test_a_missing_base_scene_names_it(tmp_path, capsys):

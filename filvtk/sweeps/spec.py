@@ -34,7 +34,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from ..errors import SceneError
-from ..schema import toml_value
+from ..schema import LIST_INDEX, toml_value
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -136,6 +136,33 @@ def _flatten(table: dict, prefix: str = "") -> dict:
     return out
 
 
+def _leaves(key: str, values: list) -> set[str]:
+    """The dotted keys that ``key`` set to each of ``values`` sets: a table's own keys (a table
+    value sets its keys in the scene's table, the others stay), else ``key``."""
+    leaves = set()
+    for value in values:
+        leaves |= {f"{key}.{k}" for k in _flatten(value)} if isinstance(value, dict) and \
+            value else {key}
+    return leaves
+
+
+def _overlap(a: set[str], b: set[str]) -> bool:
+    """Whether two sets of dotted scene keys set a value in common: a key of one names one of
+    the other or a table above it, ``filament.KEY`` standing for ``filament.I.KEY`` of every
+    I (so ``filament.twist.total`` and ``filament.0.twist`` overlap)."""
+    return any(all(x == y or "*" in (x, y)                     # up to the shorter one
+                   for x, y in zip(_place(k), _place(m), strict=False)) for k in a for m in b)
+
+
+def _place(key: str) -> list[str]:
+    """The parts of a dotted key, its list indices as numbers (``filament.00`` is
+    ``filament.0``) and ``*`` for the filament of ``filament.KEY``, which is every one."""
+    parts = [str(int(p)) if LIST_INDEX.fullmatch(p) else p for p in key.split(".")]
+    if parts[0] == "filament" and (len(parts) == 1 or not LIST_INDEX.fullmatch(parts[1])):
+        parts.insert(1, "*")
+    return parts
+
+
 def _read(path: Path) -> dict:
     try:
         text = path.read_text(encoding="utf-8-sig")
@@ -191,6 +218,11 @@ def load_sweep(path: str | Path, overrides: dict | None = None) -> SweepPlan:
     for key in fixed:
         if key in parameters:
             _fail(path, f"set.{key}", fixed[key], "is also a parameter: set it in one place")
+        same = next((p for p in parameters if _overlap(_leaves(key, [fixed[key]]),
+                                                        _leaves(p, parameters[p]))), None)
+        if same is not None:
+            _fail(path, f"set.{key}", fixed[key], f"sets what the parameter {same!r} sets: "
+                  "set it in one place")
     if mode == "grid":
         combos = itertools.product(*parameters.values())
     else:
@@ -207,9 +239,15 @@ def _parameters(path: Path, raw: object, mode: str) -> dict:
         _fail(path, "parameters", raw, "required: a table of scene keys and their lists of "
               "values, e.g. \"physics.twisting\" = [0.6, 1.0]")
     parameters = _flatten(raw)
-    for key, values in parameters.items():
+    for i, (key, values) in enumerate(parameters.items()):
         if not isinstance(values, list) or not values:
             _fail(path, f"parameters.{key}", values, "must be a non-empty list of values")
+        same = next((p for p in list(parameters)[:i] if _overlap(_leaves(key, values),
+                                                                 _leaves(p, parameters[p]))),
+                    None)
+        if same is not None:
+            _fail(path, f"parameters.{key}", values, f"sets what the parameter {same!r} "
+                  "sets: give it once")
     if mode == "zip":
         lengths = {k: len(v) for k, v in parameters.items()}
         first = next(iter(parameters))
