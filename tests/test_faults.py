@@ -214,6 +214,47 @@ def test_the_writer_process_killed_during_a_run_is_exit_4(tmp_path, capsys, flow
     same_run(flow_ref, out)
 
 
+def _idle(pid: int) -> None:
+    """Until process ``pid`` has used no CPU for 0.3 s (a writer with nothing left to write)."""
+    def cpu() -> int:
+        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+        return int(fields[11]) + int(fields[12])            # utime + stime, in ticks
+    deadline, last, since = time.time() + 60, -1, time.time()
+    while time.time() < deadline:
+        now = cpu()
+        if now != last:
+            last, since = now, time.time()
+        elif time.time() - since > 0.3:
+            return
+        time.sleep(0.05)
+    raise TimeoutError("the writer did not settle")
+
+
+def test_a_run_killed_with_its_writer_resumes_its_vtkhdf_files(tmp_path, capsys):
+    """SIGKILL of the run and its writer together (as ``timeout -s KILL`` does), between two
+    frames: HDF5 refuses the .vtkhdf files they held open, to read too ("may use h5clear");
+    --resume clears that flag and ends with the files of the uninterrupted run."""
+    vtkhdf = ["--set", 'output.formats=["vtkhdf", "h5"]']
+    ref, out = tmp_path / "ref", tmp_path / "out"
+    assert main(capsys, "run", THESIS, "--out", ref, "--quiet", *FLOW, *vtkhdf) == (0, [])
+    proc, events = _start(out, *vtkhdf)
+    _wait_frames(proc, events, 12)
+    _wait_checkpoint(out)
+    writer = _writer_of(proc.pid)
+    os.kill(proc.pid, signal.SIGSTOP)                   # no more frames: the writer empties
+    _idle(writer)                                       # its queue, then waits
+    os.kill(writer, signal.SIGKILL)
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait()
+    _settled(out)                                       # the writer is gone too
+    with pytest.raises(OSError, match="h5clear"):
+        h5py.File(out / "centerline.vtkhdf", "r")
+    code, lines = main(capsys, "run", THESIS, "--out", out, "--quiet", "--resume", *FLOW,
+                       *vtkhdf)
+    assert (code, lines) == (0, [])
+    same_run(ref, out)
+
+
 @pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
 def test_sigint_and_sigterm_stop_with_a_checkpoint_and_resume_is_bitwise(tmp_path, capsys,
                                                                          flow_ref, signum):

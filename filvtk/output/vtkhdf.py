@@ -15,7 +15,10 @@ first); VTK 9.2.6 fails with "Unknown data set type: PolyData", as Debian's Para
 ParaView use the ``.pvd`` series (format "pvd", the default).
 
 HDF5 is not written atomically: a run killed in the middle of a frame can leave the file
-unreadable (the ``.pvd`` series and ``state.h5`` are the robust record).  Measured for 20
+unreadable (the ``.pvd`` series and ``state.h5`` are the robust record).  A killed run (its
+writer killed too, as ``timeout -s KILL`` does) leaves its file flagged as open for writing,
+which HDF5 then refuses to open at all, to read too ("may use h5clear"): ``--resume`` clears
+the flag (:func:`clear_write_flag`) and continues the file.  Measured for 20
 frames of the clover (a 256-point centerline, a 4112-point tube of 16 sides; on this shared
 2-core machine, the best frame): the tube's file is 3.5 MB against 13.9 MB of ``.vtp`` files
 (gzip level 1; uncompressed 14.1 MB), the centerline's 0.65 MB against 0.82 MB; a frame costs
@@ -33,7 +36,7 @@ import numpy as np
 
 from ..mesh import Cells, PolyMesh
 
-__all__ = ["VTKHDFSeries", "VERSION", "CELL_KINDS"]
+__all__ = ["VTKHDFSeries", "VERSION", "CELL_KINDS", "clear_write_flag"]
 
 VERSION = (2, 0)
 #: the cell groups of a VTKHDF PolyData, in the order of ``Steps/CellOffsets``' columns
@@ -74,6 +77,7 @@ class VTKHDFSeries:
         elif self.path.exists():
             import h5py
 
+            clear_write_flag(self.path)                   # left by a killed run
             with h5py.File(self.path, "a") as f:
                 times = f["VTKHDF/Steps/Values"][()]
                 if keep is None:
@@ -209,6 +213,66 @@ class VTKHDFSeries:
             d.append(offsets, np.arange(k))
             d.append(f"{ROOT}/Steps/FieldDataSizes/{name}", [[d.width(dataset), 1]] * k)
             d.append(dataset, d.missing(dataset, k))
+
+
+def clear_write_flag(path: str | os.PathLike) -> bool:
+    """Clear the "open for writing" flag of an HDF5 file whose writer was killed; whether it
+    was set.  Only for a file that nothing has open (a run's, under its folder's lock).
+
+    The flag is in the file's superblock (version 3, which :data:`LIBVER` makes), whose last 4
+    bytes are Jenkins' lookup3 checksum of the rest.  A file without that superblock, or
+    whose checksum does not hold (another kind of damage), is left as it is: HDF5 then says
+    what is wrong with it."""
+    with open(path, "r+b") as f:
+        head = f.read(12)
+        if len(head) < 12 or head[:8] != b"\x89HDF\r\n\x1a\n" or head[8] != 3 or not head[11]:
+            return False
+        size = 12 + 4 * head[9] + 4               # four addresses of head[9] bytes, the sum
+        block = head + f.read(size - 12)
+        if len(block) != size or _lookup3(block[:-4]) != int.from_bytes(block[-4:], "little"):
+            return False
+        block = block[:11] + b"\x00" + block[12:-4]
+        f.seek(0)
+        f.write(block + _lookup3(block).to_bytes(4, "little"))
+        f.flush()
+        os.fsync(f.fileno())
+    return True
+
+
+def _lookup3(data: bytes) -> int:
+    """Bob Jenkins' lookup3 ``hashlittle`` of ``data`` (initial value 0): HDF5's checksum of
+    its metadata (``H5_checksum_lookup3``)."""
+    mask = 0xFFFFFFFF
+
+    def rot(x: int, k: int) -> int:
+        return ((x << k) | (x >> (32 - k))) & mask
+
+    def words(chunk: bytes) -> tuple[int, int, int]:
+        chunk = chunk + bytes(12 - len(chunk))
+        return tuple(int.from_bytes(chunk[i:i + 4], "little") for i in (0, 4, 8))
+
+    n = len(data)
+    a = b = c = (0xDEADBEEF + n) & mask
+    while n > 12:
+        x, y, z = words(data[len(data) - n:len(data) - n + 12])
+        a, b, c = (a + x) & mask, (b + y) & mask, (c + z) & mask
+        for left, right, k in ((0, 2, 4), (1, 0, 6), (2, 1, 8), (0, 2, 16), (1, 0, 19),
+                               (2, 1, 4)):        # mix: a -= c; a ^= rot(c, 4); c += b; ...
+            v = [a, b, c]
+            v[left] = ((v[left] - v[right]) & mask) ^ rot(v[right], k)
+            v[right] = (v[right] + v[3 - left - right]) & mask
+            a, b, c = v
+        n -= 12
+    if n == 0:
+        return c
+    x, y, z = words(data[len(data) - n:])
+    a, b, c = (a + x) & mask, (b + y) & mask, (c + z) & mask
+    for left, right, k in ((2, 1, 14), (0, 2, 11), (1, 0, 25), (2, 1, 16), (0, 2, 4),
+                           (1, 0, 14), (2, 1, 24)):   # final: c ^= b; c -= rot(b, 14); ...
+        v = [a, b, c]
+        v[left] = ((v[left] ^ v[right]) - rot(v[right], k)) & mask
+        a, b, c = v
+    return c
 
 
 class _Datasets:
