@@ -384,12 +384,19 @@ class Simulation:
         if size != np.shape(self.stepper.u):
             raise ValueError(f"this state holds {size} unknowns, this simulation "
                              f"{np.shape(self.stepper.u)}: it is not of this scene")
+        if hasattr(self.model, "state_dict") and "model" not in state:
+            raise TypeError(taken)            # its state would differ, e.g. a warm start
+        before = self.stepper.state_dict()
         try:
             self.stepper.load_state(stepper)
         except KeyError:                      # the stepper's checks come first: unchanged
             raise TypeError(taken) from None
-        if "model" in state:
-            self.model.load_state(state["model"])
+        try:
+            if "model" in state:
+                self.model.load_state(state["model"])
+        except (KeyError, TypeError, ValueError):
+            self.stepper.load_state(before)
+            raise TypeError(taken) from None
 
     # --- the loop ------------------------------------------------------------------------------
     @property
@@ -633,7 +640,14 @@ def run(scene, out: str | Path, resume: bool = False, progress: bool | None = No
                              "--resume", key="--resume", value=True)
         state, resume_time = load_checkpoint(ckpt)
         keep = state.get("frames")
-        sim.load_state(state, str(ckpt))
+        try:
+            sim.load_state(state, str(ckpt))
+        except (TypeError, ValueError) as err:          # a part missing, or of other sizes
+            why = "a part of the solver's state is missing or not one of this simulation" \
+                if isinstance(err, TypeError) else str(err)
+            raise SceneError(f"cannot resume: damaged or foreign checkpoint ({why}); run with "
+                             "--overwrite to start afresh", str(ckpt), "--resume",
+                             True) from None
         if scene.end < resume_time * (1.0 - 1e-12):    # its files would say one end, hold another
             raise SceneError(f"the run in {out} is at t = {resume_time:g} already, past this "
                              f"end: give a time.end of at least {resume_time:g} to continue it "

@@ -353,7 +353,22 @@ DAMAGE = {
     "state.h5": lambda p: p.write_bytes(b"not HDF5 at all" * 10),
     "checkpoint.h5": _nan_checkpoint,
     "foreign checkpoint.h5": lambda p: p.write_bytes(b"\x89HDF\r\n\x1a\n broken"),
+    # what --resume took and continued from (state.h5 and the csv then lacked the frames
+    # before), or stopped at with a traceback
+    "missing state.h5": lambda p: p.unlink(),
+    "empty diagnostics.csv": lambda p: p.write_text(""),
+    "partial checkpoint.h5": lambda p: _without(p, "model"),
+    "short checkpoint.h5": lambda p: _without(p, "stepper/u", keep=10),
 }
+
+
+def _without(path: Path, name: str, keep: int = 0) -> None:
+    """Delete the dataset or group ``name`` of an HDF5 file (keep its first ``keep`` values)."""
+    with h5py.File(path, "a") as h5:
+        values = h5[name][()] if keep else None
+        del h5[name]
+        if keep:
+            h5[name] = values[..., :keep]
 
 
 @pytest.mark.parametrize("what", list(DAMAGE))

@@ -11,6 +11,7 @@ from vtkmodules.util.numpy_support import vtk_to_numpy
 from vtkmodules.vtkIOHDF import vtkHDFReader
 from vtkmodules.vtkIOXML import vtkXMLPolyDataReader
 
+from filvtk.errors import SceneError
 from filvtk.output import OutputWriter
 from filvtk.output.vtkhdf import VERSION
 from filvtk.output.vtp import read_pvd
@@ -104,6 +105,17 @@ def test_a_resumed_run_cuts_the_later_steps_and_appends(tmp_path):
                           later[0].filaments[0]["X"])
     assert np.array_equal(steps[2]["points"], read_steps(tmp_path / "centerline.vtkhdf")[2]
                           ["points"])
+
+
+def test_a_resume_without_the_file_is_refused_naming_it(tmp_path):
+    """A new file would hold only the steps after the resume time (it used to be made)."""
+    write_run(tmp_path, formats=("vtkhdf",))
+    (tmp_path / "tube.vtkhdf").unlink()
+    with pytest.raises(SceneError, match="it is missing; the checkpoint needs its first 3 "
+                                         "steps") as info:
+        OutputWriter(tmp_path, SCENE, formats=("vtkhdf",), resume_time=0.1, resume_frames=3)
+    assert info.value.file == str(tmp_path / "tube.vtkhdf")
+    assert not (tmp_path / "tube.vtkhdf").exists()
 
 
 def test_an_array_that_appears_late_is_nan_before(tmp_path):

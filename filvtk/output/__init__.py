@@ -237,6 +237,8 @@ class OutputWriter:
             truncate_state(path, resume_time, keep)
         elif resume_time is None:
             path.unlink(missing_ok=True)
+        elif keep and "h5" in self.formats:       # a new one would lack the frames before
+            raise ValueError(f"it is missing; the checkpoint needs its first {keep} frames")
 
     def write(self, frame: Frame) -> bool:
         """Write one frame to every format; return False (and write nothing) for a frame whose

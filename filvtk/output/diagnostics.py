@@ -300,6 +300,8 @@ class DiagnosticsWriter:
             remove_temp_files(out_dir, name)            # left by a killed run
         if resume_time is not None and self.csv_path.exists():
             table = read_diagnostics_csv(self.csv_path)
+            if not table and keep:
+                raise ValueError(f"it is empty; the checkpoint needs its first {keep} rows")
             if table:
                 self.columns = list(table)
                 self.rows = [{c: float(table[c][i]) for c in table}

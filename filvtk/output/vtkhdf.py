@@ -87,6 +87,8 @@ class VTKHDFSeries:
                     raise ValueError(f"it holds {len(times)} steps, not the checkpoint's "
                                      f"{keep} up to t = {resume_time!r}")
                 _truncate(f["VTKHDF"], keep)
+        elif keep:                                       # a new one would lack the steps before
+            raise ValueError(f"it is missing; the checkpoint needs its first {keep} steps")
 
     @property
     def n_steps(self) -> int:
