@@ -268,7 +268,20 @@ def _adaptive(time: dict, ctx: Ctx) -> None:
         ctx.fail("time.scheme", scheme, f"has no variable-step version for time.dt = {AUTO!r}; "
                  f"allowed: {', '.join(map(repr, allowed))}")
     time.setdefault("tolerance", DEFAULT_TOLERANCE)
-    time.setdefault("dt_min", 1e-9 * time["end"])
+    time.setdefault("dt_min", _default_dt_min(time["end"]))
+
+
+def _default_dt_min(end: float) -> float:
+    return 1e-9 * end
+
+
+def without_end(data: dict) -> dict:
+    """A scene's resolved data without time.end, and without time.dt_min when it is the
+    default derived from the end: what a run continued to a later end keeps."""
+    time = {k: v for k, v in data.get("time", {}).items() if k != "end"}
+    if "dt_min" in time and time["dt_min"] == _default_dt_min(data["time"]["end"]):
+        del time["dt_min"]
+    return {**data, "time": time}
 
 
 def _physics(cls, raw: object, ctx: Ctx) -> dict:

@@ -24,7 +24,7 @@ from .events import Dispatch, ProgressBar
 from .frame import Frame
 from .guards import Guard
 from .models.base import CHECK_EVERY
-from .scene import Scene, check_made
+from .scene import Scene, check_made, without_end
 from .schema import Shown
 from .timesteppers import Stepper, variable_step_of
 from .timesteppers.variable_step import TOLERANCE_NOT_MET
@@ -138,10 +138,15 @@ def check_resolved(scene, index: int, curve) -> None:
                          "or give a smoother curve", scene.path, "grid.points", scene.points)
 
 
-def _scene_key(scene) -> str:
-    """Fingerprint of everything but time.end: a run may be resumed with a later end."""
-    data = {k: v for k, v in scene.data.items()}
-    data["time"] = {k: v for k, v in data.get("time", {}).items() if k != "end"}
+def _scene_key(scene, derived_dt_min: bool = False) -> str:
+    """Fingerprint of everything but time.end and the default time.dt_min derived from it
+    (:func:`~filvtk.scene.without_end`): a run may be resumed with a later end.  With
+    ``derived_dt_min``, that dt_min counts, as in the checkpoints written before (one of
+    those still resumes to its own end)."""
+    data = without_end(scene.data)
+    if derived_dt_min:
+        data = {**scene.data, "time": {k: v for k, v in scene.data.get("time", {}).items()
+                                       if k != "end"}}
     return hashlib.sha256(repr(sorted(_flatten(data).items())).encode()).hexdigest()
 
 
@@ -373,7 +378,7 @@ class Simulation:
         taken = f"load_state takes what state_dict() returned, not {Shown.wrap(state)!r}"
         if not isinstance(stepper, dict) or "scene_key" not in state or "u" not in stepper:
             raise TypeError(taken)
-        if state["scene_key"] != _scene_key(self.scene):
+        if state["scene_key"] not in (_scene_key(self.scene), _scene_key(self.scene, True)):
             if source is None:
                 raise ValueError("this state is of a simulation of another scene: load it into "
                                  "a Simulation of that scene")

@@ -118,3 +118,44 @@ def test_a_resume_to_an_end_before_the_checkpoint_is_refused(tmp_path):
     assert filvtk.run(scene(0.03), out, resume=True, progress=False).steps == 0
     assert filvtk.run(scene(0.05), out, resume=True, progress=False).frames == 2
     assert read_run(out).times[-1] == pytest.approx(0.05)
+
+
+def test_an_adaptive_run_resumes_to_a_later_end_as_one_run_to_it(tmp_path):
+    """time.dt = "auto": the default time.dt_min (1e-9 time.end) moved with the end, and the
+    resume was refused as "a different scene"; now it continues, bitwise as one run to the
+    later end.  A dt_min given in the scene still counts."""
+    from conftest import EXAMPLES
+
+    import filvtk
+
+    def scene(end, **more):
+        return filvtk.load_scene(EXAMPLES / "ring_on_wall.toml", overrides={
+            "grid.points": 64, "time.dt": "auto", "time.end": end,
+            "output.checkpoint_every": 0.5, **more})
+
+    resumed, whole = tmp_path / "resumed", tmp_path / "whole"
+    filvtk.run(scene(1.0), resumed, progress=False)
+    assert filvtk.run(scene(1.5), resumed, resume=True, progress=False).frames == 5
+    filvtk.run(scene(1.5), whole, progress=False)
+    for name in ("diagnostics.csv", "centerline/centerline_000015.vtp"):
+        assert (resumed / name).read_bytes() == (whole / name).read_bytes(), name
+    with pytest.raises(SceneError, match="the checkpoint was made with a different scene"):
+        filvtk.run(scene(2.0, **{"time.dt_min": 1e-6}), resumed, resume=True, progress=False)
+
+
+def test_a_checkpoint_fingerprinted_with_the_derived_dt_min_still_resumes():
+    """The checkpoints written before counted the default dt_min in the scene's fingerprint."""
+    from conftest import EXAMPLES
+
+    import filvtk
+    from filvtk.simulation import _scene_key
+
+    scene = filvtk.load_scene(EXAMPLES / "ring_on_wall.toml", overrides={
+        "grid.points": 64, "time.dt": "auto"})
+    sim = filvtk.Simulation(scene, progress=False)
+    sim.advance(3)
+    state = {**sim.state_dict(), "scene_key": _scene_key(scene, derived_dt_min=True)}
+    assert state["scene_key"] != _scene_key(scene)
+    again = filvtk.Simulation(scene, progress=False)
+    again.load_state(state, "checkpoint.h5")
+    assert np.array_equal(again.stepper.u, sim.stepper.u)

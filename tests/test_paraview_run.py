@@ -160,9 +160,9 @@ def test_property_names_are_unique_and_cover_every_scalar_key():
 def test_adaptive_steps_run_and_keep_their_frames_by_time(tmp_path):
     """time.dt = "auto": the run was a TypeError traceback (its steps are not known ahead);
     now its frames are the output times, cached by time: a longer end goes on from the state
-    reached (with time.dt_min given: by default it is derived from the end, and another end
-    is another scene, which starts again), a shorter one off the output grid starts again
-    (it is not served the cached frame of another time)."""
+    reached (also with the default time.dt_min, derived from the end, which follows it: that
+    started again), a shorter one off the output grid starts again (it is not served the
+    cached frame of another time)."""
     text = (EXAMPLES / "thesis_curve.toml").read_text()
     path = tmp_path / "auto.toml"
     path.write_text(text.replace("dt     = 0.0005", 'dt     = "auto"\ndt_min = 1e-10'))
@@ -184,3 +184,8 @@ def test_adaptive_steps_run_and_keep_their_frames_by_time(tmp_path):
     auto = created(str(EXAMPLES / "thesis_curve.toml"), TimeStep=0.0, EndTime=0.04,
                    OutputInterval=0.02)                    # TimeStep 0 is "auto" too
     assert auto.scene.adaptive and _frame_at(auto, 2).time == pytest.approx(0.04, abs=1e-12)
+    auto.set_value("EndTime", [0.08])
+    auto.refresh()
+    assert _frame_at(auto, 4).time == pytest.approx(0.08, abs=1e-12)
+    assert (auto.frames_computed, auto.runs_started) == (5, 1)
+    assert auto.sim.stepper.dt_min == auto.scene.time.dt_min == 1e-9 * 0.08

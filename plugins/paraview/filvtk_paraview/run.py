@@ -23,6 +23,7 @@ import math
 
 from filvtk import load_scene
 from filvtk.errors import SceneError, UnstableRun
+from filvtk.scene import without_end
 from filvtk.schema import allows
 from filvtk.simulation import Simulation, check_steps
 
@@ -39,10 +40,6 @@ ERROR, WARNING = "error", "warning"
 
 class Failed(Exception):
     """Why there is no output (a message for ParaView's output window)."""
-
-
-def _without_end(data: dict) -> dict:
-    return {**data, "time": {k: v for k, v in data.get("time", {}).items() if k != "end"}}
 
 
 class SceneRun:
@@ -177,7 +174,7 @@ class SceneRun:
             if scene.data == self.scene.data:
                 return
             try:
-                if _without_end(scene.data) == _without_end(self.scene.data) and \
+                if without_end(scene.data) == without_end(self.scene.data) and \
                         self._extend(scene):
                     return
             except SceneError as err:     # the new time.end: too many steps or frames
@@ -231,6 +228,8 @@ class SceneRun:
             return False
         if not sim.adaptive:
             sim.total_steps = keys[-1]
+        else:                               # the default dt_min follows the end (as a resume)
+            sim.stepper.dt_min = scene.time.dt_min
         sim.scene, self.scene = scene, scene
         self.steps, self.times = keys, times
         if self._iter is not None:
