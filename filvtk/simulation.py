@@ -367,6 +367,8 @@ class Simulation:
         state = {"stepper": self.stepper.state_dict(), "scene_key": _scene_key(self.scene)}
         if hasattr(self.model, "state_dict"):          # e.g. a warm start kept by the model
             state["model"] = self.model.state_dict()
+        if self.message:                    # the physics ended the run here: it stays ended
+            state["ended"] = self.message
         return state
 
     def load_state(self, state: dict, source: str | None = None) -> None:
@@ -402,6 +404,7 @@ class Simulation:
         except (KeyError, TypeError, ValueError):
             self.stepper.load_state(before)
             raise TypeError(taken) from None
+        self.message = str(state.get("ended", ""))
 
     # --- the loop ------------------------------------------------------------------------------
     @property
@@ -533,7 +536,7 @@ class Simulation:
                 if self.step == 0:
                     self.model.check(0.0, self.stepper.u, self.current_dt)
                 yield self._yield(resolve)       # frame 0, or one a callback failed on
-            while not self.done:
+            while not self.done and not self.message:      # ended by the physics: no more
                 first = self.step == 0
                 try:
                     if self.adaptive:
@@ -559,7 +562,7 @@ class Simulation:
                 if self.done:
                     status = "done"                 # also if the consumer stops here
                 yield self._yield(resolve)
-            status = "done"
+            status = "ended" if self.message else "done"
         except UnstableRun as err:
             status, note = "unstable", str(err)
             raise

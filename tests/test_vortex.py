@@ -288,6 +288,13 @@ def test_pair_run_stops_cleanly_and_writes_min_separation(tmp_path):
 
     last = pyvista.read(sorted((tmp_path / "pair" / "centerline").glob("*.vtp"))[-1])
     assert abs(float(np.ravel(last.field_data["min_separation"])[0]) - sep[-1]) < 1e-12
+    # resumed, also to a later end, it stays ended (it stepped on from the collapse: exit 3)
+    for end in (0.8, 1.0):
+        again = run(load_scene(EXAMPLES / "vortex_pair.toml", overrides={
+            "grid.points": 256, "time.end": end}), tmp_path / "pair", resume=True,
+            progress=False)
+        assert (again.frames, again.steps, again.message) == (0, 0, result.message)
+    assert np.array_equal(read_run(tmp_path / "pair").times, data.times)
 
 
 # --- schemes -------------------------------------------------------------------------------------

@@ -58,6 +58,8 @@ def checkpoint_bytes(state: dict, frame_time: float, frames: int | None = None) 
         h5.attrs["frame_time"] = frame_time
         if frames is not None:
             h5.attrs["frames"] = int(frames)
+        if state.get("ended"):              # why the physics ended the run at this state
+            h5.attrs["ended"] = state["ended"]
         for part in PARTS:
             grp = h5.create_group(part)
             for key, value in state.get(part, {}).items():
@@ -124,6 +126,8 @@ def load_checkpoint(path: str | os.PathLike) -> tuple[dict, float]:
             frames = int(h5.attrs["frames"]) if "frames" in h5.attrs else None
             if frames is not None:
                 state["frames"] = frames
+            if "ended" in h5.attrs:
+                state["ended"] = str(h5.attrs["ended"])
     except (OSError, KeyError, TypeError, ValueError, AttributeError) as err:
         text = str(err).split("(")[0].strip() or type(err).__name__
         raise damaged(f"not a filvtk checkpoint: {text}") from None
