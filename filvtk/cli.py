@@ -158,9 +158,12 @@ def cmd_sweep(args) -> int:
     except MissingDask as err:
         print(f"filvtk: error: {err}", file=sys.stderr)
         return 1
-    except KeyboardInterrupt:
-        print("filvtk: interrupted: the sweep's cluster is closed; the points that finished "
-              "are in sweep.csv, --resume continues the others", file=sys.stderr)
+    except KeyboardInterrupt as err:
+        folder = getattr(err, "sweep_folder", None)
+        print("filvtk: interrupted before the sweep started: nothing was written" if folder is
+              None else f"filvtk: interrupted: the sweep's cluster is closed; the points that "
+              f"finished are in {folder / 'sweep.csv'}, --resume continues the others",
+              file=sys.stderr)
         return 130
     if not args.quiet:
         print(result.summary(), file=sys.stderr)

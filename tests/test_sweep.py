@@ -338,6 +338,26 @@ def test_ctrl_c_stops_the_sweep_and_its_cluster_cleanly(tmp_path):
                  30, "the workers to end")
 
 
+def test_ctrl_c_while_the_cluster_starts_is_one_line_and_says_nothing_was_written(tmp_path):
+    """A Ctrl-C while the sweep waits for its cluster was a traceback ("generator already
+    executing": CPython's join, interrupted, returned at once) and exit 1; and the line said
+    the finished points were in sweep.csv when there was no folder."""
+    path = sweep_file(tmp_path)
+    out = tmp_path / "out"
+    with processes() as start:
+        sweep = start([*PY, "filvtk", "sweep", str(path), "--out", str(out), "--workers", "2"])
+        wait_for(lambda: psutil.Process(sweep.pid).children(), what="the cluster to start")
+        os.killpg(sweep.pid, signal.SIGINT)
+        assert sweep.wait(timeout=60) == 130
+        err = sweep.stderr.read().decode()
+    assert "Traceback" not in err and err.count("\n") == 1, err
+    if not (out / "sweep.toml").exists():                   # the usual case: before any point
+        assert err == "filvtk: interrupted before the sweep started: nothing was written\n"
+    else:
+        assert err.startswith(f"filvtk: interrupted: the sweep's cluster is closed; the "
+                              f"points that finished are in {out / 'sweep.csv'}"), err
+
+
 # --- mistakes in the options and the folder: one line, exit 2, at once, nothing written ----------
 FLOW = """name = "flow"
 model = "curvature_flow"

@@ -143,9 +143,8 @@ def sweep(path: str | Path, out: str | Path | None = None, *, scheduler: str | N
         dask.distributed is not installed.
     """
     from ..output.folder import refuse_run_folder
-    from .engine import Connecting, check_scheduler, require_dask, worker_count
-    from .plot import plottable
-    from .spec import load_sweep, validate
+    from .engine import check_scheduler, require_dask, worker_count
+    from .spec import load_sweep
 
     require_dask()
     if scheduler is not None:
@@ -156,6 +155,19 @@ def sweep(path: str | Path, out: str | Path | None = None, *, scheduler: str | N
     refuse_run_folder(out)                             # before any cluster starts
     if (out / RESOLVED).exists() and not (resume or overwrite):
         raise _occupied(out)
+    try:
+        return _sweep(plan, out, scheduler, workers, resume, overwrite, progress)
+    except KeyboardInterrupt as err:      # whether a folder says what ran (for the message)
+        err.sweep_folder = out if (out / RESOLVED).exists() else None
+        raise
+
+
+def _sweep(plan, out: Path, scheduler, workers, resume, overwrite, progress) -> SweepResult:
+    """:func:`sweep` once its arguments are checked: the points validated and run."""
+    from .engine import Connecting
+    from .plot import plottable
+    from .spec import validate
+
     with contextlib.ExitStack() as stack:
         hashes = validate(plan, plan.points[:1])     # most mistakes show in the first point
         # a fresh sweep starts its cluster now, while the other points are validated

@@ -242,6 +242,9 @@ class Connecting:
     def __init__(self, scheduler: str | None = None, workers: int | None = None):
         self._context = connect(scheduler, workers)
         self._client = self._error = None
+        # set when connecting is over: not Thread.join, which a Ctrl-C during it can leave
+        # returning at once while the thread still connects (CPython 3.11)
+        self._connected = threading.Event()
         self._thread = threading.Thread(target=self._enter, name="filvtk-sweep-connect",
                                         daemon=True)
         self._thread.start()
@@ -251,10 +254,12 @@ class Connecting:
             self._client = self._context.__enter__()
         except BaseException as err:      # noqa: B036 (raised in the caller's thread)
             self._error = err
+        finally:
+            self._connected.set()
 
     def client(self):
         """The connected client (waits for it)."""
-        self._thread.join()
+        self._connected.wait()
         if self._error is not None:
             raise self._error
         return self._client
@@ -263,7 +268,7 @@ class Connecting:
         return self
 
     def __exit__(self, *exc) -> None:
-        self._thread.join()
+        self._connected.wait()
         if self._error is None:
             self._context.__exit__(None, None, None)
 
