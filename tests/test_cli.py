@@ -97,6 +97,9 @@ def test_bad_override_and_missing_scene(tmp_path):
     assert res.returncode == 2 and len(res.stderr.strip().splitlines()) == 1, res.stderr
     assert "steps, more than the 1e+09 a run may take; increase time.dt" in res.stderr
     assert not (tmp_path / "o").exists()
+    res = filvtk("run", scene, "--out", scene)                   # the scene file itself
+    assert res.returncode == 2 and len(res.stderr.strip().splitlines()) == 1, res.stderr
+    assert "cannot create or write the output folder (a file is in the way" in res.stderr
 
 
 @pytest.mark.parametrize("command", ["run", "sweep"])

@@ -186,6 +186,10 @@ def test_bad_size_is_refused(size):
 def test_not_an_output_folder(tmp_path, capsys):
     assert main(["render", str(tmp_path), "--quiet"]) == 2
     assert "not a filvtk output folder" in capsys.readouterr().err
+    (tmp_path / "scene.toml").write_text("")                 # a file: not "no such folder"
+    assert main(["render", str(tmp_path / "scene.toml"), "--quiet"]) == 2
+    assert "scene.toml: not a folder: give the output folder of a run" in \
+        capsys.readouterr().err
 
 
 # --------------------------------------------------------------------------- bad inputs, run

@@ -96,6 +96,10 @@ def test_a_missing_base_scene_names_it(tmp_path, capsys):
     path.write_text('base = "nowhere.toml"\n[parameters]\n"time.dt" = [0.1]\n')
     assert main(["sweep", str(path)]) == 2
     assert "base = 'nowhere.toml': no such scene file" in capsys.readouterr().err
+    (tmp_path / "scenes").mkdir()
+    path.write_text('base = "scenes"\n[parameters]\n"time.dt" = [0.1]\n')
+    assert main(["sweep", str(path)]) == 2
+    assert "base = 'scenes': not a file: give a scene file" in capsys.readouterr().err
 
 
 # --- every point validated first -----------------------------------------------------------------

@@ -181,8 +181,10 @@ class OutputWriter:
         except OSError as err:            # a read-only place is where the user pointed: as a
             if err.errno in DISK_ERRORS and err.errno != errno.EROFS:     # folder not allowed
                 raise output_error(err, err.filename or self.dir) from err
-            raise SceneError(f"cannot create or write the output folder "
-                             f"({err.strerror or err})", key="--out", value=str(out_dir)) from err
+            why = "a file is in the way: give a folder" if self.dir.exists() and \
+                not self.dir.is_dir() else err.strerror or err
+            raise SceneError(f"cannot create or write the output folder ({why})", key="--out",
+                             value=str(out_dir)) from err
         times = [row["time"] for row in self.diagnostics.rows]
         self.last_time = max(times, default=-math.inf)
         self.n_frames = len(times)

@@ -135,7 +135,8 @@ def read_run(out_dir: str | os.PathLike) -> RunData:
     folder = Path(out_dir)
     markers = ("scene.toml", "diagnostics.csv", "centerline.pvd")
     if not folder.is_dir():
-        raise SceneError("no such output folder", file=str(folder))
+        raise SceneError("not a folder: give the output folder of a run" if folder.exists()
+                         else "no such output folder", file=str(folder))
     if not any((folder / m).exists() for m in markers):
         raise SceneError("not a filvtk output folder (it has no " + ", ".join(markers) + ")",
                          file=str(folder))

@@ -202,7 +202,8 @@ def load_sweep(path: str | Path, overrides: dict | None = None) -> SweepPlan:
               "(a path relative to the sweep file)")
     base = (path.resolve().parent / raw["base"]).resolve()
     if not base.is_file():
-        _fail(path, "base", raw["base"], f"no such scene file ({base})")
+        _fail(path, "base", raw["base"], f"not a file: give a scene file ({base})"
+              if base.exists() else f"no such scene file ({base})")
     mode = raw.get("mode", "grid")
     if mode not in MODES:
         _fail(path, "mode", mode, "allowed: 'grid' (every combination), 'zip' (the lists side "
