@@ -160,10 +160,16 @@ def cmd_sweep(args) -> int:
         return 1
     except KeyboardInterrupt as err:
         folder = getattr(err, "sweep_folder", None)
-        print("filvtk: interrupted before the sweep started: nothing was written" if folder is
-              None else f"filvtk: interrupted: the sweep's cluster is closed; the points that "
-              f"finished are in {folder / 'sweep.csv'}, --resume continues the others",
-              file=sys.stderr)
+        if folder is None:
+            print("filvtk: interrupted before the sweep started: nothing was written",
+                  file=sys.stderr)
+        elif not (folder / "sweep.csv").exists():
+            print(f"filvtk: interrupted: the sweep's cluster is closed; no point had finished "
+                  f"yet: --resume continues the points in {folder}", file=sys.stderr)
+        else:
+            print(f"filvtk: interrupted: the sweep's cluster is closed; the points that "
+                  f"finished are in {folder / 'sweep.csv'}, --resume continues the others",
+                  file=sys.stderr)
         return 130
     if not args.quiet:
         print(result.summary(), file=sys.stderr)

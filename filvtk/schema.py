@@ -333,7 +333,9 @@ def allows(key: Key, value: object) -> bool:
 def apply_overrides(raw: dict, overrides: dict[str, object], ctx: Ctx) -> None:
     """Set dotted keys in a raw scene (``{"time.dt": 0.01}``); ``filament.KEY`` sets KEY on
     every [[filament]], ``filament.I.KEY`` on the I-th (0-based); a table value sets its keys
-    in the table already there (``time = {end = 2}`` keeps the other time keys)."""
+    in the table already there (``time = {end = 2}`` keeps the other time keys), also in an
+    item of a list of tables (``filament.1 = {radius = 2}``, ``effects.obstacle.0 = {...}``)
+    or in every filament (``filament = {...}``)."""
     if not isinstance(overrides, dict) or not all(isinstance(k, str) for k in overrides):
         raise TypeError(f"overrides map dotted scene keys to values, e.g. {{'time.dt': 0.01}}; "
                         f"got {Shown.wrap(overrides)!r}")
@@ -385,8 +387,11 @@ def _set(table: object, parts: list[str], value: object, dotted: str, ctx: Ctx) 
         if not isinstance(table, dict):
             break
         table = table.setdefault(part, {})
-    if isinstance(table, list) and LIST_INDEX.fullmatch(parts[-1]):    # obstacle.0 = {table}
+    if LIST_INDEX.fullmatch(parts[-1]):           # obstacle.0 = {table}: an item's keys
         where = ".".join(parts[:-1])
+        if not isinstance(table, list) or not all(isinstance(t, dict) for t in table):
+            ctx.fail(dotted, value, f"{where} is not a list of tables ([[{where}]]): no "
+                     f"index {parts[-1]} to set")
         _merge_keys(_item(table, parts[-1], where, dotted, value, ctx), value, where, dotted, ctx)
         return
     if not isinstance(table, dict):

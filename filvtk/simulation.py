@@ -391,19 +391,21 @@ class Simulation:
         if size != np.shape(self.stepper.u):
             raise ValueError(f"this state holds {size} unknowns, this simulation "
                              f"{np.shape(self.stepper.u)}: it is not of this scene")
-        if hasattr(self.model, "state_dict") and "model" not in state:
+        model_before = self.model.state_dict() if hasattr(self.model, "state_dict") else {}
+        if model_before and "model" not in state:
             raise TypeError(taken)            # its state would differ, e.g. a warm start
         before = self.stepper.state_dict()
         try:
             self.stepper.load_state(stepper)
-        except KeyError:                      # the stepper's checks come first: unchanged
-            raise TypeError(taken) from None
-        try:
             if "model" in state:
                 self.model.load_state(state["model"])
-        except (KeyError, TypeError, ValueError):
+        except (KeyError, TypeError, ValueError):   # a part missing: back to where it was
             self.stepper.load_state(before)
+            if model_before:
+                self.model.load_state(model_before)
             raise TypeError(taken) from None
+        if self.adaptive:                     # the scene's, which a later end may have moved
+            self.stepper.dt_min = self.scene.time.dt_min
         self.message = str(state.get("ended", ""))
 
     # --- the loop ------------------------------------------------------------------------------
@@ -468,6 +470,8 @@ class Simulation:
     def _march(self, left) -> bool:
         """The blocks of steps of :meth:`advance` while ``left()`` (steps still to go, or
         1 while an adaptive run has not reached its t_stop) is positive."""
+        if self.message:                  # the physics ended the run (a state loaded too)
+            raise RunEnded(self.time, self.message.split(": ", 1)[-1])
         stepper, model, stop = self.stepper, self.model, self.stop
         adaptive = self.adaptive
         events = self._events or self._dispatch()
@@ -650,6 +654,8 @@ def run(scene, out: str | Path, resume: bool = False, progress: bool | None = No
         keep = state.get("frames")
         try:
             sim.load_state(state, str(ckpt))
+        except SceneError:                              # of another scene: it says so
+            raise
         except (TypeError, ValueError) as err:          # a part missing, or of other sizes
             why = "a part of the solver's state is missing or not one of this simulation" \
                 if isinstance(err, TypeError) else str(err)

@@ -139,8 +139,17 @@ def test_an_adaptive_run_resumes_to_a_later_end_as_one_run_to_it(tmp_path):
     filvtk.run(scene(1.5), whole, progress=False)
     for name in ("diagnostics.csv", "centerline/centerline_000015.vtp"):
         assert (resumed / name).read_bytes() == (whole / name).read_bytes(), name
-    with pytest.raises(SceneError, match="the checkpoint was made with a different scene"):
+    with pytest.raises(SceneError) as info:                 # the line says it once
         filvtk.run(scene(2.0, **{"time.dt_min": 1e-6}), resumed, resume=True, progress=False)
+    assert str(info.value).count("checkpoint.h5") == 1 and "damaged" not in str(info.value)
+    assert "the checkpoint was made with a different scene" in str(info.value)
+    # the steps are bounded by the dt_min of the later end, as in the run to it (the state's
+    # own, of the earlier end, came back with it)
+    short = filvtk.Simulation(scene(1.0), progress=False)
+    short.advance(3)
+    longer = filvtk.Simulation(scene(1.5), progress=False)
+    longer.load_state(short.state_dict())
+    assert longer.stepper.dt_min == longer.scene.time.dt_min == 1e-9 * 1.5
 
 
 def test_a_checkpoint_fingerprinted_with_the_derived_dt_min_still_resumes():
@@ -159,3 +168,33 @@ def test_a_checkpoint_fingerprinted_with_the_derived_dt_min_still_resumes():
     again = filvtk.Simulation(scene, progress=False)
     again.load_state(state, "checkpoint.h5")
     assert np.array_equal(again.stepper.u, sim.stepper.u)
+
+
+def test_a_state_that_does_not_load_changes_nothing_and_an_empty_model_part_is_none():
+    """A stepper part missing a key (adaptive: ``times``) raised after the stepper had
+    changed; a model whose state_dict() is empty (a checkpoint keeps no group for it) is
+    resumed without one."""
+    from conftest import EXAMPLES
+
+    import filvtk
+
+    scene = filvtk.load_scene(EXAMPLES / "ring_on_wall.toml", overrides={
+        "grid.points": 64, "time.dt": "auto"})
+    ahead = filvtk.Simulation(scene, progress=False)
+    ahead.advance(5)
+    bad = ahead.state_dict()
+    del bad["stepper"]["times"]
+    sim = filvtk.Simulation(scene, progress=False)
+    sim.advance(2)
+    before = sim.state_dict()
+    with pytest.raises(TypeError, match="load_state takes what state_dict"):
+        sim.load_state(bad)
+    after = sim.state_dict()
+    assert after["stepper"]["nsteps"] == before["stepper"]["nsteps"] == 2
+    assert np.array_equal(after["stepper"]["u"], before["stepper"]["u"])
+    for key, value in before["model"].items():
+        assert np.array_equal(after["model"][key], value), key
+    sim.model.state_dict = dict                  # a model with nothing to keep
+    sim.model.load_state = lambda state: None
+    sim.load_state({k: v for k, v in ahead.state_dict().items() if k != "model"})
+    assert sim.stepper.nsteps == 5

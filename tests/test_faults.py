@@ -105,6 +105,9 @@ def test_a_full_disk_is_exit_4_and_resume_completes_the_run(tmp_path, capsys, ro
 def test_the_writer_process_dying_is_exit_4_and_keeps_what_it_wrote(tmp_path, capsys,
                                                                      monkeypatch, rod_ref):
     monkeypatch.setenv(ENV_VAR, "1")
+    # the writer must be another process, or the kill below ends this one (pytest): it is
+    # not when a test before left threads alive (a sweep's in-process Dask cluster)
+    assert background_available(), "threads are alive: the run would write in this process"
     real = DiagnosticsWriter.write
     calls = []
 
@@ -215,16 +218,17 @@ def test_the_writer_process_killed_during_a_run_is_exit_4(tmp_path, capsys, flow
 
 
 def _idle(pid: int) -> None:
-    """Until process ``pid`` has used no CPU for 0.3 s (a writer with nothing left to write)."""
-    def cpu() -> int:
+    """Until process ``pid`` waits (asleep, not on the disk) and has used no CPU for 0.5 s:
+    a writer with nothing left to write, waiting for its next message."""
+    def state() -> tuple[str, int]:
         fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
-        return int(fields[11]) + int(fields[12])            # utime + stime, in ticks
+        return fields[0], int(fields[11]) + int(fields[12])   # state, utime + stime (ticks)
     deadline, last, since = time.time() + 60, -1, time.time()
     while time.time() < deadline:
-        now = cpu()
-        if now != last:
-            last, since = now, time.time()
-        elif time.time() - since > 0.3:
+        now, ticks = state()
+        if ticks != last or now != "S":
+            last, since = ticks, time.time()
+        elif time.time() - since > 0.5:
             return
         time.sleep(0.05)
     raise TimeoutError("the writer did not settle")

@@ -418,7 +418,7 @@ def test_errors_give_a_message_and_an_empty_output(bad_scenes, tmp_path):
         # of 2e9 steps: each checked before its list of frames is made (it took all memory)
         ("started", {"SceneFile": good, "EndTime": 0.1}, 0.1, None),
         ("then_end_beyond_the_frames", {"EndTime": 1e5}, 0.1,
-         "time.end / output.every = 5e+06 output frames, more than the 1e+06 a ParaView "
+         "5000001 output frames (time.end / output.every), more than the 1e+06 a ParaView "
          "source offers"),
         ("then_back", {"EndTime": 0.1}, 0.1, None),
         ("then_end_beyond_the_steps", {"EndTime": 1e6}, 0.1,

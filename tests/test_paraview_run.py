@@ -189,3 +189,13 @@ def test_adaptive_steps_run_and_keep_their_frames_by_time(tmp_path):
     assert _frame_at(auto, 4).time == pytest.approx(0.08, abs=1e-12)
     assert (auto.frames_computed, auto.runs_started) == (5, 1)
     assert auto.sim.stepper.dt_min == auto.scene.time.dt_min == 1e-9 * 0.08
+
+
+@pytest.mark.parametrize("step", [0.0005, 0.0], ids=["fixed", "auto"])
+def test_a_million_output_frames_are_offered_and_one_more_is_refused(step):
+    """The limit counts the frames the source lists (time 0 and the end included)."""
+    for end, problem in ((19999.98, ""), (20000.0, "1000001 output frames (time.end / "
+                                                   "output.every), more than the 1e+06")):
+        run = created(str(EXAMPLES / "thesis_curve.toml"), TimeStep=step, EndTime=end,
+                      OutputInterval=0.02)
+        assert problem in run.problem and (problem or len(run.times) == 10**6), run.problem

@@ -368,6 +368,11 @@ def test_a_table_override_of_an_item_sets_its_keys_and_keeps_the_others():
         error = error_of(load_scene, EXAMPLES / ("vortex_pair.toml" if dotted[0] == "f" else
                                                  "ring_on_wall.toml"), {dotted: value})
         assert error.key == dotted and words in str(error), str(error)
+    for dotted, value in [("effects.obstacle.0", {"stiffness": 1.0}),   # no [[effects.obstacle]]
+                          ("effects.obstacle.0.stiffness", 1.0)]:        # the same line
+        error = error_of(load_scene, EXAMPLES / "clover.toml", {dotted: value})
+        assert error.key == dotted and "effects.obstacle is not a list of tables " \
+            "([[effects.obstacle]]): no index 0 to set" in str(error), str(error)
 
 
 def test_overrides_reach_every_level(tmp_path):

@@ -354,8 +354,9 @@ def test_ctrl_c_while_the_cluster_starts_is_one_line_and_says_nothing_was_writte
     if not (out / "sweep.toml").exists():                   # the usual case: before any point
         assert err == "filvtk: interrupted before the sweep started: nothing was written\n"
     else:
-        assert err.startswith(f"filvtk: interrupted: the sweep's cluster is closed; the "
-                              f"points that finished are in {out / 'sweep.csv'}"), err
+        assert err.startswith("filvtk: interrupted: the sweep's cluster is closed; "), err
+        assert str(out / "sweep.csv") in err if (out / "sweep.csv").exists() else \
+            f"no point had finished yet: --resume continues the points in {out}" in err
 
 
 # --- mistakes in the options and the folder: one line, exit 2, at once, nothing written ----------

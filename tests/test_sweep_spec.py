@@ -66,12 +66,12 @@ def test_zip_points_take_the_lists_side_by_side(tmp_path):
     # one value under two names: the table said 1 and 2, the points ran 2 and 1 (or 3 twice)
     ('mode = "zip"\n[parameters]\n"filament.twist.total" = [1, 2]\n'
      '"filament.0.twist.total" = [2, 1]\n', "parameters.filament.0.twist.total",
-     "sets what the parameter 'filament.twist.total' sets: give it once"),
+     "replaces what the parameter 'filament.twist.total' sets: give it once"),
     ('[parameters]\n"filament.0.twist" = [{total = 1}, {total = 2}]\n[set]\n'
      '"filament.twist.total" = 3\n', "set.filament.twist.total",
-     "sets what the parameter 'filament.0.twist' sets"),
+     "is replaced by the parameter 'filament.0.twist' (set after it)"),
     ('[parameters]\n"filament.00.twist.total" = [1]\n[set]\n"filament.0.twist" = '
-     '{total = 2}\n', "set.filament.0.twist.total", "sets what the parameter"),
+     '{total = 2}\n', "set.filament.0.twist.total", "is replaced by the parameter"),
 ])
 def test_a_mistake_in_the_sweep_file_is_one_line_and_exit_2(tmp_path, capsys, text, key, words):
     path = write(tmp_path, text)
@@ -84,11 +84,21 @@ def test_a_mistake_in_the_sweep_file_is_one_line_and_exit_2(tmp_path, capsys, te
 
 
 def test_a_parameter_table_and_another_key_of_its_table_are_no_conflict(tmp_path):
-    """A table value sets its own keys only: twist = {total} and twist.profile both hold."""
+    """A table value sets its own keys only (an empty one none): twist = {total} and
+    twist.profile both hold; a parameter below a value set before changes part of it (the
+    stiffness of an obstacle of the list in [set])."""
     plan = load_sweep(write(tmp_path, '[parameters]\n"filament.0.twist" = [{total = 1}]\n'
-                                      '[set]\n"filament.twist.profile" = "sine"\n'))
-    scene = filvtk.load_scene(CLOVER, overrides=plan.points[0].overrides)
+                                      '"filament.0.perturbation" = [{}, {amplitude = 0.05}]\n'
+                                      '[set]\n"filament.twist.profile" = "sine"\n'
+                                      '"filament.0.perturbation.mode" = 3\n'))
+    scene = filvtk.load_scene(CLOVER, overrides=plan.points[1].overrides)
     assert scene.filaments[0].properties["twist"] == {"total": 1, "profile": "sine"}
+    assert scene.filaments[0].perturbation == (3, 0.05)                  # mode, amplitude
+    wall = load_sweep(write(tmp_path, '[parameters]\n"effects.obstacle.0.stiffness" = [50, 99]'
+                                      '\n[set]\n"effects.obstacle" = [{kind = "plane", '
+                                      'point = [0, 0, -2], normal = [0, 0, 1]}]\n'))
+    scenes = [filvtk.load_scene(CLOVER, overrides=p.overrides) for p in wall.points]
+    assert [s.effects["obstacle"][0].stiffness for s in scenes] == [50, 99]
 
 
 def test_a_missing_base_scene_names_it(tmp_path, capsys):

@@ -295,6 +295,13 @@ def test_pair_run_stops_cleanly_and_writes_min_separation(tmp_path):
             progress=False)
         assert (again.frames, again.steps, again.message) == (0, 0, result.message)
     assert np.array_equal(read_run(tmp_path / "pair").times, data.times)
+    from filvtk.output.checkpoint import load_checkpoint
+
+    sim = Simulation(scene, progress=False)                # the same from Python
+    sim.load_state(load_checkpoint(tmp_path / "pair" / "checkpoint.h5")[0])
+    assert sim.message == result.message and list(sim.frames()) == []
+    with pytest.raises(RunEnded, match="collapsed"):
+        sim.advance(sim.step + 1)
 
 
 # --- schemes -------------------------------------------------------------------------------------

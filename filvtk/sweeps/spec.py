@@ -138,20 +138,24 @@ def _flatten(table: dict, prefix: str = "") -> dict:
 
 def _leaves(key: str, values: list) -> set[str]:
     """The dotted keys that ``key`` set to each of ``values`` sets: a table's own keys (a table
-    value sets its keys in the scene's table, the others stay), else ``key``."""
+    value sets its keys in the scene's table, the others stay; an empty one none), else
+    ``key``."""
     leaves = set()
     for value in values:
-        leaves |= {f"{key}.{k}" for k in _flatten(value)} if isinstance(value, dict) and \
-            value else {key}
+        leaves |= {f"{key}.{k}" for k in _flatten(value)} if isinstance(value, dict) else {key}
     return leaves
 
 
-def _overlap(a: set[str], b: set[str]) -> bool:
-    """Whether two sets of dotted scene keys set a value in common: a key of one names one of
-    the other or a table above it, ``filament.KEY`` standing for ``filament.I.KEY`` of every
-    I (so ``filament.twist.total`` and ``filament.0.twist`` overlap)."""
-    return any(all(x == y or "*" in (x, y)                     # up to the shorter one
-                   for x, y in zip(_place(k), _place(m), strict=False)) for k in a for m in b)
+def _replaces(later: set[str], earlier: set[str]) -> bool:
+    """Whether the dotted scene keys ``later``, set after ``earlier``, replace a value that
+    ``earlier`` set: a key of ``later`` names one of ``earlier`` or a table above it,
+    ``filament.KEY`` standing for ``filament.I.KEY`` of every I (``filament.0.twist.total``
+    replaces what ``filament.twist.total`` set on filament 0, and the other way round).  A
+    key below one of ``earlier`` only changes part of it (the stiffness of an obstacle in a
+    list of obstacles set before)."""
+    return any(len(k) <= len(m) and all(x == y or "*" in (x, y)
+                                        for x, y in zip(k, m, strict=False))
+               for k in map(_place, later) for m in map(_place, earlier))
 
 
 def _place(key: str) -> list[str]:
@@ -219,11 +223,11 @@ def load_sweep(path: str | Path, overrides: dict | None = None) -> SweepPlan:
     for key in fixed:
         if key in parameters:
             _fail(path, f"set.{key}", fixed[key], "is also a parameter: set it in one place")
-        same = next((p for p in parameters if _overlap(_leaves(key, [fixed[key]]),
-                                                        _leaves(p, parameters[p]))), None)
-        if same is not None:
-            _fail(path, f"set.{key}", fixed[key], f"sets what the parameter {same!r} sets: "
-                  "set it in one place")
+        same = next((p for p in parameters if _replaces(_leaves(p, parameters[p]),
+                                                         _leaves(key, [fixed[key]]))), None)
+        if same is not None:                      # the points would not run this value
+            _fail(path, f"set.{key}", fixed[key], f"is replaced by the parameter {same!r} "
+                  "(set after it): set it in one place")
     if mode == "grid":
         combos = itertools.product(*parameters.values())
     else:
@@ -243,11 +247,11 @@ def _parameters(path: Path, raw: object, mode: str) -> dict:
     for i, (key, values) in enumerate(parameters.items()):
         if not isinstance(values, list) or not values:
             _fail(path, f"parameters.{key}", values, "must be a non-empty list of values")
-        same = next((p for p in list(parameters)[:i] if _overlap(_leaves(key, values),
-                                                                 _leaves(p, parameters[p]))),
+        same = next((p for p in list(parameters)[:i] if _replaces(_leaves(key, values),
+                                                                  _leaves(p, parameters[p]))),
                     None)
-        if same is not None:
-            _fail(path, f"parameters.{key}", values, f"sets what the parameter {same!r} "
+        if same is not None:                      # the table would show values not run
+            _fail(path, f"parameters.{key}", values, f"replaces what the parameter {same!r} "
                   "sets: give it once")
     if mode == "zip":
         lengths = {k: len(v) for k, v in parameters.items()}

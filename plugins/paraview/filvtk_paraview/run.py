@@ -194,11 +194,14 @@ class SceneRun:
         """
         check_steps(scene)                # a new time.end has not been through a Simulation
         every, end = scene.output.every, scene.end
-        count = 1 + (math.ceil(scene.steps / sim.steps_per_frame) if not sim.adaptive else
-                     math.floor(end / every + 1e-9) + 1)
+        if not sim.adaptive:              # the lengths of the lists below
+            count = math.ceil(scene.steps / sim.steps_per_frame) + 1
+        else:
+            last = math.floor(end / every + 1e-9)
+            count = last + 1 + (end - last * every > TIME_TOL * end)
         if count > MAX_FRAMES:
-            raise SceneError(f"time.end / output.every = {end / every:.3g} output frames, more "
-                             f"than the {MAX_FRAMES:.0e} a ParaView source offers; increase "
+            raise SceneError(f"{count} output frames (time.end / output.every), more than the "
+                             f"{MAX_FRAMES:.0e} a ParaView source offers; increase "
                              "output.every (property Interval) or decrease time.end",
                              scene.path, "output.every", every)
         if not sim.adaptive:
