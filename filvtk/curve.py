@@ -125,12 +125,21 @@ def _evaluate(c: np.ndarray, k: np.ndarray, beta: np.ndarray) -> np.ndarray:
         return acc.real
     block = max(1, EVALUATE_BLOCK_BYTES // (16 * max(k.size, 1)))
     if beta.size <= block:
-        return (c @ np.exp(1j * np.multiply.outer(k, beta))).real
+        return _products(c, np.exp(1j * np.multiply.outer(k, beta)))
     out = np.empty(c.shape[:-1] + beta.shape)
     for start in range(0, beta.size, block):
         part = beta[start:start + block]
-        out[..., start:start + block] = (c @ np.exp(1j * np.multiply.outer(k, part))).real
+        out[..., start:start + block] = _products(c, np.exp(1j * np.multiply.outer(k, part)))
     return out
+
+
+def _products(c: np.ndarray, e: np.ndarray) -> np.ndarray:
+    """Re (c @ e), summed in an order that does not depend on the threads BLAS has: the
+    matrix product gave other last bits with one BLAS thread than with two, so a run in a
+    Dask worker (one thread) or on a machine of other cores started from another curve
+    (up to 3e-8 apart at the end of ring_on_wall).  numpy's einsum loops, 4 ms at 3 x 513 x
+    1025 against 0.5 ms, beside the 17 ms of the exponentials."""
+    return np.einsum("...k,kn->...n", c, e).real
 
 
 def resample_memory(n: int, m: int) -> int:

@@ -329,3 +329,23 @@ def test_the_resampler_evaluates_in_blocks_of_bounded_memory(monkeypatch):
     dense = 16 * (m // 2 + 1) * (m + 1)                 # the matrix of one evaluation
     assert peak < dense / 20 and peak < curve.resample_memory(n, m)
     assert np.abs(blocked - whole).max() < 1e-12 and length_b == length
+
+
+def test_the_resampled_curve_does_not_depend_on_the_blas_threads():
+    """With one BLAS thread (as in a Dask worker) and with two, the matrix products of the
+    series gave other last bits: a run started from another curve (ring_on_wall ended 3e-8
+    apart, a chaotic run far more).  Now the same bits."""
+    import os
+    import subprocess
+    import sys
+
+    from conftest import EXAMPLES
+
+    code = ("import sys; from filvtk import load_scene; from filvtk.shapes import "
+            "initial_curve; s = load_scene(sys.argv[1]); "
+            "sys.stdout.buffer.write(initial_curve(s.filaments[0], 1024, s.path).X.tobytes())")
+    out = {n: subprocess.run([sys.executable, "-c", code, str(EXAMPLES / "vortex_pair.toml")],
+                             env={**os.environ, "OPENBLAS_NUM_THREADS": n},
+                             capture_output=True, check=True, timeout=120).stdout
+           for n in ("1", "2")}
+    assert len(out["1"]) == 1024 * 3 * 8 and out["1"] == out["2"]
