@@ -150,3 +150,16 @@ def test_other_formats_remove_a_stale_vtkhdf(tmp_path, formats):
     write_run(tmp_path, formats=("vtkhdf",))
     write_run(tmp_path, formats=formats)
     assert not (tmp_path / "centerline.vtkhdf").exists()
+
+
+def test_the_superblock_checksum_is_lookup3_and_holds_for_a_file_hdf5_wrote(tmp_path):
+    """The published test values of Jenkins' hashlittle, and the checksum HDF5 itself wrote
+    into a fresh file's superblock (version 3): what clear_write_flag recomputes."""
+    from filvtk.output.vtkhdf import _lookup3
+
+    assert _lookup3(b"") == 0xDEADBEEF
+    assert _lookup3(b"Four score and seven years ago") == 0x17770551
+    write_run(tmp_path, formats=("vtkhdf",))
+    head = (tmp_path / "centerline.vtkhdf").read_bytes()[:48]
+    assert head[8] == 3 and head[9] == 8 and head[11] == 0          # v3, 8-byte addresses
+    assert _lookup3(head[:44]) == int.from_bytes(head[44:], "little")
