@@ -241,29 +241,23 @@ def _add_look_options(p) -> None:
                    help="background colour, a name or #rrggbb (default: #4b525d, a mid grey)")
 
 
-@contextlib.contextmanager
-def _terminate_interrupts():
-    """SIGTERM interrupts as Ctrl-C does (a KeyboardInterrupt: exit 130, "interrupted"), so
-    that a command killed politely removes its temporary files (a movie being written) instead
-    of ending where it stands.  The main thread only (where Python handles signals)."""
-    import threading
-
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-    previous = signal.signal(signal.SIGTERM, signal.default_int_handler)
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGTERM, previous)
-
-
 def cmd_render(args) -> int:
-    with _terminate_interrupts():
-        return _with_events(_render, args)
+    return _with_events(_render, args)
 
 
 def _render(args, events) -> int:
+    """``filvtk render``: SIGINT and SIGTERM stop it before its next frame, as Ctrl-C does
+    (exit 130, "interrupted", the movie's temporary file removed), so that a command killed
+    politely does not end where it stands; a second one at once.  A request that the render
+    polls: a KeyboardInterrupt raised while VTK calls back into Python is lost there."""
+    from .events import StopRequest
+
+    stop = StopRequest()
+    with stop.on_signals(signal.SIGINT, signal.SIGTERM):
+        return _render_movie(args, events, stop)
+
+
+def _render_movie(args, events, stop) -> int:
     from .look import Look
     from .movie import parse_size, render_movie
 
@@ -276,7 +270,7 @@ def _render(args, events) -> int:
             events.emit("progress", step=done, total=total)
     result = render_movie(args.dir, args.movie, field=args.field, size=size, fps=args.fps,
                           png_every=args.png_every, tube=not args.centerline, progress=progress,
-                          look=look)
+                          look=look, stop=stop)
     _ended(events, "done", 0, str(result.movie), frames=result.frames)
     if not args.quiet:
         stills = f", {len(result.stills)} stills in {result.stills[0].parent}" if result.stills \

@@ -191,7 +191,8 @@ def render_movie(run_dir: str | os.PathLike | RunData, movie: str | os.PathLike 
                  field: str = DEFAULT_FIELD, size: tuple[int, int] = (1280, 720),
                  fps: float = 24.0, png_every: int = 0, tube: bool = True,
                  progress: bool | Callable[[int, int], None] | None = None,
-                 look: Look | None = None) -> RenderResult:
+                 look: Look | None = None, stop: Callable[[], bool] | None = None
+                 ) -> RenderResult:
     """Render every frame of an output folder into an mp4 (h264) or an animated GIF, and
     every ``png_every``-th frame into ``DIR/stills/<name>_NNNNNN.png`` (NNNNNN the frame
     index).
@@ -209,6 +210,10 @@ def render_movie(run_dir: str | os.PathLike | RunData, movie: str | os.PathLike 
     progress : True for a progress bar on stderr (default: when stderr is a terminal), or a
         callback ``progress(done, total)`` called after each frame
     look : colour map, colour range, camera, background (:class:`~filvtk.look.Look`)
+    stop : polled before each frame; True stops the render as Ctrl-C does (a
+        KeyboardInterrupt, no movie left), e.g. a :class:`filvtk.events.StopRequest` that a
+        signal sets: a KeyboardInterrupt raised while VTK calls back into Python (pyvista's
+        pipeline) is lost there, and the render went on
 
     Raises
     ------
@@ -243,6 +248,8 @@ def render_movie(run_dir: str | os.PathLike | RunData, movie: str | os.PathLike 
             writer = kind(tmp, size, fps)
             try:
                 for i in range(data.n_frames):
+                    if stop is not None and stop():
+                        raise KeyboardInterrupt
                     view.show(i)
                     image = view.image()
                     writer.append(image)

@@ -429,6 +429,23 @@ def test_sigterm_during_a_render_leaves_neither_movie_nor_temporary_file(circle_
     assert list(tmp_path.iterdir()) == []
 
 
+def test_a_stop_request_ends_the_render_before_its_next_frame(circle_run, tmp_path):
+    """The command's signals only request the stop, polled before each frame: a
+    KeyboardInterrupt raised by the handler while VTK called back into Python (pyvista's
+    pipeline) was lost there, and the render ended "ok" after SIGTERM (seen in CI)."""
+    from filvtk.movie import render_movie
+
+    need("egl")
+    movie, polls = tmp_path / "m.mp4", []
+
+    def stop():
+        polls.append(1)
+        return len(polls) > 3
+    with pytest.raises(KeyboardInterrupt):
+        render_movie(circle_run, movie, size=(96, 64), progress=False, stop=stop)
+    assert len(polls) == 4 and list(tmp_path.iterdir()) == []
+
+
 def test_a_later_frame_without_the_field_is_named(circle_run, tmp_path, capsys):
     """A folder edited by hand: frame 7's tube has lost the curvature array that frame 0 has.
     One line naming that file and --field (was a KeyError traceback); no movie."""
