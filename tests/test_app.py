@@ -330,7 +330,9 @@ def test_stop_is_stopped_and_resume_finishes_the_run_bitwise(plectoneme, server,
 
     page = plectoneme
     page.click(f"#example-{EXAMPLE}")
-    wait_text(page, "#message", "press Run")
+    # the page shows it once the folder of the earlier runs is open too: on a fresh CI machine
+    # that took over the 30 s default once
+    wait_text(page, "#message", "press Run", timeout=90_000)
     text = wait_value(page, "#scene-text", "kirchhoff")
     long = text.replace('name  = "plectoneme"', 'name  = "stoppable"').replace(
         "every = 0.1", "every = 0.5").replace("dt     = 0.00125", "dt     = 0.0003125")
