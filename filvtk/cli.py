@@ -295,10 +295,10 @@ def cmd_bench(args) -> int:
     try:                                  # the benchmark's files go there: a bad folder now
         out.mkdir(parents=True, exist_ok=True)
     except OSError as err:
-        why = "a file is in the way" if isinstance(err, (FileExistsError, NotADirectoryError)) \
-            else err.strerror or err
-        raise SceneError(f"cannot make the benchmark's folder ({why}): give a folder",
-                         key="--out", value=str(out)) from None
+        from .output.folder import folder_problem
+
+        raise SceneError(f"cannot make the benchmark's folder ({folder_problem(err)}): give a "
+                         "folder", key="--out", value=str(out)) from None
     if args.benchmark == "accuracy":
         from .bench.accuracy import run_from_args
     elif args.benchmark == "stability":

@@ -64,6 +64,7 @@ from .folder import (
     DISK_ERRORS,
     clear_run,
     disk_bytes,
+    folder_problem,
     mesh_bytes,
     refuse_previous_run,
     remove_temp_files,
@@ -181,8 +182,9 @@ class OutputWriter:
         except OSError as err:            # a read-only place is where the user pointed: as a
             if err.errno in DISK_ERRORS and err.errno != errno.EROFS:     # folder not allowed
                 raise output_error(err, err.filename or self.dir) from err
-            why = "a file is in the way: give a folder" if self.dir.exists() and \
-                not self.dir.is_dir() else err.strerror or err
+            why = folder_problem(err)
+            if why == "a file is in the way":
+                why += ": give a folder"
             raise SceneError(f"cannot create or write the output folder ({why})", key="--out",
                              value=str(out_dir)) from err
         times = [row["time"] for row in self.diagnostics.rows]

@@ -38,7 +38,7 @@ from ..errors import OutputError, SceneError
 __all__ = ["RUN_FILES", "SWEEP_FILE", "SERIES", "SPACE_MARGIN", "DISK_ERRORS", "holds_run",
            "refuse_previous_run", "refuse_sweep_folder", "refuse_run_folder", "clear_run",
            "remove_run", "remove_temp_files", "free_bytes", "require_space", "disk_bytes",
-           "mesh_bytes"]
+           "mesh_bytes", "folder_problem"]
 
 #: the files that make a folder hold a run
 RUN_FILES = ("scene.toml", "diagnostics.csv", "centerline.pvd", "tube.pvd", "state.h5",
@@ -145,6 +145,14 @@ def mesh_bytes(mesh) -> int:
 
 #: errno values that mean the disk (not the user's --out) failed: exit code 4, not 2
 DISK_ERRORS = {errno.ENOSPC, errno.EDQUOT, errno.EIO, errno.EFBIG, errno.EROFS}
+
+
+def folder_problem(err: OSError) -> str:
+    """Why a folder could not be made or written, for a line: "a file is in the way" (the
+    folder, or one above it, is a file), else the OS's reason."""
+    if isinstance(err, (FileExistsError, NotADirectoryError)):
+        return "a file is in the way"
+    return err.strerror or str(err)
 
 
 def refuse_previous_run(folder: Path) -> None:
