@@ -408,6 +408,20 @@ class Simulation:
             self.stepper.dt_min = self.scene.time.dt_min
         self.message = str(state.get("ended", ""))
 
+    def extend(self, scene) -> None:
+        """Go on to the ``time.end`` of ``scene``, the same scene but for its end (and the
+        default time.dt_min derived from it), as a resume to that end does: its steps, or its
+        adaptive steps' dt_min, follow.  A ValueError for another scene; a SceneError for too
+        many steps (:func:`check_steps`)."""
+        if without_end(scene.data) != without_end(self.scene.data):
+            raise ValueError("extend takes the same scene with another time.end")
+        check_steps(scene)
+        self.scene = scene
+        if self.adaptive:
+            self.stepper.dt_min = scene.time.dt_min
+        else:
+            self.total_steps = scene.steps
+
     # --- the loop ------------------------------------------------------------------------------
     @property
     def output_time(self) -> float:

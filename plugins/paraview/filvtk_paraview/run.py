@@ -229,11 +229,8 @@ class SceneRun:
         ahead = sim.time * (1.0 - TIME_TOL)
         if not all(k in self.cache or t >= ahead for k, t in zip(keys, times, strict=True)):
             return False
-        if not sim.adaptive:
-            sim.total_steps = keys[-1]
-        else:                               # the default dt_min follows the end (as a resume)
-            sim.stepper.dt_min = scene.time.dt_min
-        sim.scene, self.scene = scene, scene
+        sim.extend(scene)                   # its steps (or dt_min) follow, as on a resume
+        self.scene = scene
         self.steps, self.times = keys, times
         if self._iter is not None:
             self._iter.close()
